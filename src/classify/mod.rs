@@ -1,0 +1,1 @@
+//! Classifiers: shape-feature kNN (omni) and HOG + linear SVM (PTZ).

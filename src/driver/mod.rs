@@ -1,0 +1,1 @@
+//! The PTZ driver trait and its implementations.

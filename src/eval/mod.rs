@@ -1,0 +1,1 @@
+//! Evaluation metrics: confusion matrices, CLEAR MOT / ID metrics, PTZ framing.

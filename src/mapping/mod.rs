@@ -1,0 +1,1 @@
+//! Omni pixel → PTZ pose: lookup table, zoom law, lead.

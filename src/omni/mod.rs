@@ -1,0 +1,1 @@
+//! The omni loop: background subtraction, blobs, region and per-track vote.

@@ -1,0 +1,1 @@
+//! PTZ side: scheduler (classify vs follow), actor, PTZ loop.

@@ -1,0 +1,1 @@
+//! The simulated road site seen by both cameras.

@@ -1,0 +1,1 @@
+//! Multi-object tracking on the omni view: Kalman filters + Hungarian assignment.

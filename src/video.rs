@@ -1,0 +1,1 @@
+//! Video I/O through OpenCV: reading any `VideoCapture` source, writing AVI files and PNG masks.
