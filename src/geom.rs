@@ -69,6 +69,36 @@ impl Rect {
     }
 }
 
+/// A rotated rectangle (e.g. the minimum-area rectangle around a blob).
+/// `width` lies along the direction `angle_deg` (image angle: 0 = +x, 90 = +y, i.e. down);
+/// `height` is perpendicular to it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RotatedRect {
+    pub center: Point2,
+    pub width: f64,
+    pub height: f64,
+    pub angle_deg: f64,
+}
+
+impl RotatedRect {
+    /// Shorter side.
+    pub fn short_side(&self) -> f64 {
+        self.width.min(self.height)
+    }
+    /// Longer side.
+    pub fn long_side(&self) -> f64 {
+        self.width.max(self.height)
+    }
+}
+
+/// Azimuth of image point `p` around centre `c`, in degrees in (−180, 180], measured from the image
+/// direction `ref_deg` (an image angle: 0 = +x, 90 = +y). Positive towards growing image angle
+/// (clockwise on screen, since y points down). The omni angle θ of DESIGN §2 is this with
+/// `c` = the fisheye centre and `ref_deg` = the road-normal direction (a calibration value).
+pub fn azimuth_deg(p: Point2, c: Point2, ref_deg: f64) -> f64 {
+    wrap_deg((p.y - c.y).atan2(p.x - c.x).to_degrees() - ref_deg)
+}
+
 /// Wraps an angle in degrees into (−180, 180].
 pub fn wrap_deg(a: f64) -> f64 {
     let mut r = a % 360.0;

@@ -1,0 +1,1 @@
+//! Integration tests: driver_contract.
