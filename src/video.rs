@@ -51,7 +51,10 @@ impl VideoReader {
         if !is_pattern && !source.contains("://") && !Path::new(source).exists() {
             return Err(open_err("no such file".into()));
         }
-        let capture = videoio::VideoCapture::from_file(source, videoio::CAP_ANY).map_err(|e| open_err(cv_reason(e)))?;
+        // Pick the backend ourselves: FFmpeg for files and streams, the image-sequence reader for
+        // `%d` patterns; trying every backend (CAP_ANY) only adds confusing GStreamer warnings.
+        let backend = if is_pattern { videoio::CAP_IMAGES } else { videoio::CAP_FFMPEG };
+        let capture = videoio::VideoCapture::from_file(source, backend).map_err(|e| open_err(cv_reason(e)))?;
         if !capture.is_opened().map_err(|e| open_err(cv_reason(e)))? {
             return Err(open_err("OpenCV could not open it (unknown format, corrupt header or unreachable)".into()));
         }
