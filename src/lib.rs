@@ -19,6 +19,7 @@
 
 pub mod class;
 pub mod classify;
+pub mod clock;
 pub mod driver;
 pub mod eval;
 pub mod geom;
