@@ -1,0 +1,502 @@
+//! Adaptive Background Learning (ABL) background subtraction on 8-bit grey frames.
+//!
+//! Two modes share one API:
+//! - [`AblMode::Exact`] reproduces bgslibrary's `AdaptiveBackgroundLearning` bit for bit (the
+//!   reference of the paper). bgslibrary keeps an 8-bit background and per frame computes, with
+//!   OpenCV: `If = I·f32(1/255)`, `Bf = B·f32(1/255)` (`convertTo(CV_32F)`), the mask
+//!   `threshold(round(|If − Bf|·255), 15, THRESH_BINARY)` (strictly greater), and the update
+//!   `B ← round_half_even(f32(α·If + (1−α)·Bf)·255)` where the weighted sum is OpenCV's
+//!   `addWeighted` on `CV_32F`, evaluated in f64 with the double weights and stored as f32.
+//!   The new byte depends only on the two old bytes, so it is a 256×256 table; the diff byte is
+//!   exactly `|I − B|` (checked over all 65,536 pairs in the tests), so the mask is an integer
+//!   compare. Both loops are branch-free and auto-vectorise (the table lookup is a scalar gather).
+//! - [`AblMode::Site`] is what the site runs by default. Exact mode leaves a ghost trail behind
+//!   every passing vehicle (the 8-bit background is contaminated at α and needs ~20 frames to fall
+//!   back under the threshold) and cannot follow slow illumination drift (a change with
+//!   α·diff < 0.5 rounds away every frame). Site mode keeps an f32 background, learns background
+//!   pixels at `alpha` and foreground pixels at the much smaller `alpha_fg` (selective update, so a
+//!   car never paints itself into the background), optionally removes the global brightness offset
+//!   between frame and background (the median signed difference, so drift and auto-exposure steps
+//!   do not light up the whole frame), and optionally raises the threshold to `noise_k` times the
+//!   measured noise. The parameters of [`AblParams::site`] were chosen by the measurement in
+//!   `tests/omni_pipeline.rs` (`site_parameter_study`), see the README of the omni module.
+
+use std::fmt;
+use std::str::FromStr;
+
+use thiserror::Error;
+
+use crate::image::GrayImage;
+
+/// Errors of background subtraction; each names the sizes or the field at fault.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum AblError {
+    /// A frame of a different size than the first one (the model is per pixel).
+    #[error("frame size changed: model is {expected_w}x{expected_h}, frame is {got_w}x{got_h}")]
+    SizeChanged { expected_w: usize, expected_h: usize, got_w: usize, got_h: usize },
+    /// A frame with no pixels.
+    #[error("empty frame ({width}x{height})")]
+    EmptyFrame { width: usize, height: usize },
+    /// A frame whose buffer length does not match its width × height.
+    #[error("frame buffer holds {len} bytes, but {width}x{height} needs {}", width * height)]
+    BadBuffer { width: usize, height: usize, len: usize },
+    /// A parameter outside its valid range.
+    #[error("invalid ABL parameter {field} = {value}: {why}")]
+    InvalidParam { field: &'static str, value: f64, why: &'static str },
+    /// An unknown mode name.
+    #[error("unknown ABL mode {0:?} (expected \"exact\" or \"site\")")]
+    UnknownMode(String),
+}
+
+/// Which background model runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum AblMode {
+    /// bgslibrary-exact 8-bit model (the paper's reference).
+    Exact,
+    /// Float background with selective update (the site default).
+    #[default]
+    Site,
+}
+
+impl FromStr for AblMode {
+    type Err = AblError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "exact" => Ok(AblMode::Exact),
+            "site" => Ok(AblMode::Site),
+            _ => Err(AblError::UnknownMode(s.to_string())),
+        }
+    }
+}
+
+impl fmt::Display for AblMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            AblMode::Exact => "exact",
+            AblMode::Site => "site",
+        })
+    }
+}
+
+/// ABL parameters. `alpha` and `threshold` mean the same in both modes; the other fields are
+/// used by [`AblMode::Site`] only.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AblParams {
+    pub mode: AblMode,
+    /// Learning rate of background pixels, in (0, 1].
+    pub alpha: f64,
+    /// A pixel is foreground where `|I − B| > threshold` (grey levels).
+    pub threshold: f64,
+    /// Site: learning rate of pixels currently classed foreground, in [0, alpha].
+    pub alpha_fg: f64,
+    /// Site: remove the frame-wide median of `I − B` before thresholding (global drift).
+    pub global_offset: bool,
+    /// Site: effective threshold = max(threshold, noise_k · σ), σ the measured noise of `I − B`;
+    /// 0 disables.
+    pub noise_k: f64,
+}
+
+impl AblParams {
+    /// bgslibrary's defaults: α = 0.05, threshold 15, 8-bit background.
+    pub fn exact() -> Self {
+        Self {
+            mode: AblMode::Exact,
+            alpha: 0.05,
+            threshold: 15.0,
+            alpha_fg: 0.05,
+            global_offset: false,
+            noise_k: 0.0,
+        }
+    }
+
+    /// The site defaults, chosen by `site_parameter_study` (tests/omni_pipeline.rs): no ghost
+    /// trail, no false positives under a 0.1 level/frame drift, recall as good as exact mode.
+    pub fn site() -> Self {
+        Self {
+            mode: AblMode::Site,
+            alpha: 0.02,
+            threshold: 15.0,
+            alpha_fg: 0.001,
+            global_offset: true,
+            noise_k: 5.0,
+        }
+    }
+
+    /// The defaults of a mode.
+    pub fn for_mode(mode: AblMode) -> Self {
+        match mode {
+            AblMode::Exact => Self::exact(),
+            AblMode::Site => Self::site(),
+        }
+    }
+
+    /// Checks the ranges (called by [`Abl::new`]).
+    pub fn validate(&self) -> Result<(), AblError> {
+        let bad = |field, value, why| Err(AblError::InvalidParam { field, value, why });
+        if !(self.alpha > 0.0 && self.alpha <= 1.0) {
+            return bad("alpha", self.alpha, "must be in (0, 1]");
+        }
+        if !(self.threshold >= 0.0 && self.threshold < 255.0) {
+            return bad("threshold", self.threshold, "must be in [0, 255)");
+        }
+        if self.mode == AblMode::Exact && self.threshold.fract() != 0.0 {
+            return bad("threshold", self.threshold, "exact mode thresholds whole grey levels");
+        }
+        if !(self.alpha_fg >= 0.0 && self.alpha_fg <= self.alpha) {
+            return bad("alpha_fg", self.alpha_fg, "must be in [0, alpha]");
+        }
+        if !(self.noise_k >= 0.0 && self.noise_k.is_finite()) {
+            return bad("noise_k", self.noise_k, "must be finite and >= 0");
+        }
+        Ok(())
+    }
+}
+
+/// bgslibrary's background update for one pixel: `(I, B) → B'`, computed the way OpenCV does
+/// (`convertTo` to f32 with scale 1/255 in f32, `addWeighted` in f64 with f32 inputs and f32
+/// output, `convertTo` to u8 with scale 255 in f32, round half to even, saturate).
+/// `fused` selects the FMA evaluation of `addWeighted` (OpenCV's AVX2 path) instead of
+/// multiply-then-add (SSE2 path / scalar tail); the two give the same byte for α = 0.05 (tested).
+pub fn bgs_update_byte(i: u8, b: u8, alpha: f64, fused: bool) -> u8 {
+    let scale = (1.0f64 / 255.0) as f32;
+    let fi = i as f32 * scale;
+    let fb = b as f32 * scale;
+    let beta = 1.0 - alpha;
+    let w = if fused {
+        (fi as f64).mul_add(alpha, (fb as f64).mul_add(beta, 0.0))
+    } else {
+        fi as f64 * alpha + fb as f64 * beta + 0.0
+    };
+    let v = (w as f32 * 255.0f32).round_ties_even();
+    v.clamp(0.0, 255.0) as u8
+}
+
+/// bgslibrary's foreground byte before thresholding: `round_half_even(|If − Bf|·255)`.
+pub fn bgs_diff_byte(i: u8, b: u8) -> u8 {
+    let scale = (1.0f64 / 255.0) as f32;
+    let d = (i as f32 * scale - b as f32 * scale).abs();
+    (d * 255.0f32).round_ties_even().clamp(0.0, 255.0) as u8
+}
+
+/// Background model state per mode.
+#[derive(Debug, Clone)]
+enum Model {
+    /// Not seeded yet (no frame seen).
+    Empty,
+    Exact { bg: Vec<u8> },
+    Site { bg: Vec<f32> },
+}
+
+/// The ABL background subtractor. Buffers are allocated on the first frame only.
+#[derive(Debug, Clone)]
+pub struct Abl {
+    params: AblParams,
+    /// Exact mode: `lut[(I << 8) | B]` = new background byte.
+    lut: Vec<u8>,
+    model: Model,
+    width: usize,
+    height: usize,
+    /// Site: histogram scratch for the median estimates (signed diff, |diff|).
+    hist: Vec<u32>,
+    /// Site: global offset and noise threshold used on the last frame (for diagnostics).
+    last_offset: f32,
+    last_threshold: f32,
+}
+
+impl Abl {
+    /// A fresh model; the first frame given to [`Abl::apply`] becomes the background.
+    pub fn new(params: AblParams) -> Result<Self, AblError> {
+        params.validate()?;
+        let lut = if params.mode == AblMode::Exact {
+            let mut lut = vec![0u8; 65536];
+            for i in 0..=255u8 {
+                for b in 0..=255u8 {
+                    lut[(i as usize) << 8 | b as usize] = bgs_update_byte(i, b, params.alpha, false);
+                }
+            }
+            lut
+        } else {
+            Vec::new()
+        };
+        Ok(Self {
+            params,
+            lut,
+            model: Model::Empty,
+            width: 0,
+            height: 0,
+            hist: vec![0; 512],
+            last_offset: 0.0,
+            last_threshold: params.threshold as f32,
+        })
+    }
+
+    pub fn params(&self) -> &AblParams {
+        &self.params
+    }
+
+    /// Forgets the background; the next frame seeds it again (e.g. after a camera move).
+    pub fn reset(&mut self) {
+        self.model = Model::Empty;
+    }
+
+    /// Site mode: the global offset and effective threshold used on the last frame.
+    pub fn last_offset_and_threshold(&self) -> (f32, f32) {
+        (self.last_offset, self.last_threshold)
+    }
+
+    /// The current background as 8 bits (rounded in site mode), e.g. for display.
+    pub fn background_into(&self, out: &mut GrayImage) {
+        out.width = self.width;
+        out.height = self.height;
+        out.data.resize(self.width * self.height, 0);
+        match &self.model {
+            Model::Empty => out.data.fill(0),
+            Model::Exact { bg } => out.data.copy_from_slice(bg),
+            Model::Site { bg } => {
+                for (o, b) in out.data.iter_mut().zip(bg) {
+                    *o = b.round().clamp(0.0, 255.0) as u8;
+                }
+            }
+        }
+    }
+
+    /// Classifies `frame` into `mask` (0 / 255, resized to the frame) and learns it.
+    pub fn apply(&mut self, frame: &GrayImage, mask: &mut GrayImage) -> Result<(), AblError> {
+        let (w, h) = (frame.width, frame.height);
+        if w == 0 || h == 0 {
+            return Err(AblError::EmptyFrame { width: w, height: h });
+        }
+        if frame.data.len() != w * h {
+            return Err(AblError::BadBuffer { width: w, height: h, len: frame.data.len() });
+        }
+        if !matches!(self.model, Model::Empty) && (w, h) != (self.width, self.height) {
+            return Err(AblError::SizeChanged {
+                expected_w: self.width,
+                expected_h: self.height,
+                got_w: w,
+                got_h: h,
+            });
+        }
+        mask.width = w;
+        mask.height = h;
+        mask.data.resize(w * h, 0);
+        let px = &frame.data[..];
+        match &mut self.model {
+            Model::Empty => {
+                self.width = w;
+                self.height = h;
+                self.model = match self.params.mode {
+                    AblMode::Exact => {
+                        // bgslibrary copies the frame, then (same call) already learns it once.
+                        let mut bg = px.to_vec();
+                        learn_exact(&self.lut, px, &mut bg);
+                        Model::Exact { bg }
+                    }
+                    AblMode::Site => Model::Site { bg: px.iter().map(|&v| v as f32).collect() },
+                };
+                mask.data.fill(0);
+            }
+            Model::Exact { bg } => {
+                // The threshold was validated to a whole number in [0, 255).
+                let t = self.params.threshold as u8;
+                threshold_absdiff(px, bg, t, &mut mask.data);
+                learn_exact(&self.lut, px, bg);
+            }
+            Model::Site { bg } => {
+                let p = &self.params;
+                let offset = if p.global_offset { median_signed_diff(px, bg, w, &mut self.hist) } else { 0.0 };
+                let mut t = p.threshold as f32;
+                if p.noise_k > 0.0 {
+                    let sigma = noise_sigma(px, bg, offset, w, &mut self.hist);
+                    t = t.max(p.noise_k as f32 * sigma);
+                }
+                self.last_offset = offset;
+                self.last_threshold = t;
+                site_step(px, bg, offset, t, p.alpha as f32, p.alpha_fg as f32, &mut mask.data);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `mask = 255 where |I − B| > t else 0` (bytes; vectorises).
+fn threshold_absdiff(px: &[u8], bg: &[u8], t: u8, mask: &mut [u8]) {
+    for ((m, &i), &b) in mask.iter_mut().zip(px).zip(bg) {
+        *m = if i.abs_diff(b) > t { 255 } else { 0 };
+    }
+}
+
+/// `B ← lut[I, B]` for every pixel; unrolled by 8 so the loads overlap.
+fn learn_exact(lut: &[u8], px: &[u8], bg: &mut [u8]) {
+    let lut: &[u8; 65536] = match lut.try_into() {
+        Ok(l) => l,
+        Err(_) => return, // only built in exact mode, always 65,536 entries
+    };
+    let mut bc = bg.chunks_exact_mut(8);
+    let mut pc = px.chunks_exact(8);
+    for (b8, p8) in (&mut bc).zip(&mut pc) {
+        for k in 0..8 {
+            b8[k] = lut[(p8[k] as usize) << 8 | b8[k] as usize];
+        }
+    }
+    for (b, &p) in bc.into_remainder().iter_mut().zip(pc.remainder()) {
+        *b = lut[(p as usize) << 8 | *b as usize];
+    }
+}
+
+/// One site-mode step: mask against the offset-corrected background, then selective update.
+fn site_step(px: &[u8], bg: &mut [f32], offset: f32, t: f32, a_bg: f32, a_fg: f32, mask: &mut [u8]) {
+    for ((m, &i), b) in mask.iter_mut().zip(px).zip(bg.iter_mut()) {
+        // Follow the global brightness offset for every pixel, then learn the residual.
+        let bb = *b + offset;
+        let d = i as f32 - bb;
+        let fg = d.abs() > t;
+        *m = if fg { 255 } else { 0 };
+        let a = if fg { a_fg } else { a_bg };
+        *b = bb + a * d;
+    }
+}
+
+/// Rows sampled by the global statistics (every 8th row keeps them cheap and still robust).
+const STAT_ROW_STEP: usize = 8;
+
+/// Median of `I − B` over sampled rows, at 1-level resolution (histogram of rounded values).
+fn median_signed_diff(px: &[u8], bg: &[f32], w: usize, hist: &mut [u32]) -> f32 {
+    hist.fill(0);
+    let mut n = 0u32;
+    for (prow, brow) in px.chunks_exact(w).zip(bg.chunks_exact(w)).step_by(STAT_ROW_STEP) {
+        for (&i, &b) in prow.iter().zip(brow) {
+            let d = (i as f32 - b).round().clamp(-255.0, 255.0) as i32 + 255;
+            if let Some(h) = hist.get_mut(d as usize) {
+                *h += 1;
+                n += 1;
+            }
+        }
+    }
+    median_bin(hist, n) as f32 - 255.0
+}
+
+/// Robust noise σ of `I − B − offset`: 1.4826 · median |·| over sampled rows.
+fn noise_sigma(px: &[u8], bg: &[f32], offset: f32, w: usize, hist: &mut [u32]) -> f32 {
+    hist.fill(0);
+    let mut n = 0u32;
+    // Half-level bins: |d| in [k/2, (k+1)/2) goes to bin k.
+    for (prow, brow) in px.chunks_exact(w).zip(bg.chunks_exact(w)).step_by(STAT_ROW_STEP) {
+        for (&i, &b) in prow.iter().zip(brow) {
+            let d = ((i as f32 - b - offset).abs() * 2.0).min(511.0) as usize;
+            if let Some(h) = hist.get_mut(d) {
+                *h += 1;
+                n += 1;
+            }
+        }
+    }
+    let m = (median_bin(hist, n) as f32 + 0.5) * 0.5;
+    1.4826 * m
+}
+
+/// Index of the bin holding the median of `n` counted samples.
+fn median_bin(hist: &[u32], n: u32) -> usize {
+    let half = n.div_ceil(2);
+    let mut acc = 0u32;
+    for (k, &c) in hist.iter().enumerate() {
+        acc += c;
+        if acc >= half && acc > 0 {
+            return k;
+        }
+    }
+    hist.len() / 2
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lut_equals_formula_for_every_pair_and_both_opencv_paths() {
+        let abl = Abl::new(AblParams::exact()).unwrap();
+        for i in 0..=255u8 {
+            for b in 0..=255u8 {
+                let slow = bgs_update_byte(i, b, 0.05, false);
+                assert_eq!(abl.lut[(i as usize) << 8 | b as usize], slow, "I={i} B={b}");
+                assert_eq!(bgs_update_byte(i, b, 0.05, true), slow, "FMA path I={i} B={b}");
+            }
+        }
+    }
+
+    #[test]
+    fn bgs_diff_byte_is_integer_absdiff_for_every_pair() {
+        for i in 0..=255u8 {
+            for b in 0..=255u8 {
+                assert_eq!(bgs_diff_byte(i, b), i.abs_diff(b), "I={i} B={b}");
+            }
+        }
+    }
+
+    #[test]
+    fn update_byte_hand_values() {
+        // 0.05·255 = 12.75 → 13; 0.95·100 + 0.05·200 = 105 exactly (float error decides ties).
+        assert_eq!(bgs_update_byte(255, 0, 0.05, false), 13);
+        assert_eq!(bgs_update_byte(200, 100, 0.05, false), 105);
+        // A difference with α·diff < 0.5 is never absorbed (the drift problem of exact mode).
+        assert_eq!(bgs_update_byte(109, 100, 0.05, false), 100);
+        assert_eq!(bgs_update_byte(111, 100, 0.05, false), 101);
+    }
+
+    #[test]
+    fn first_frame_mask_is_empty_then_strictly_greater_than_threshold() {
+        let mut abl = Abl::new(AblParams::exact()).unwrap();
+        let mut f = GrayImage::new(4, 1);
+        f.data = vec![100; 4];
+        let mut m = GrayImage::new(0, 0);
+        abl.apply(&f, &mut m).unwrap();
+        assert_eq!(m.data, vec![0; 4]);
+        f.data = vec![115, 116, 84, 85];
+        abl.apply(&f, &mut m).unwrap();
+        assert_eq!(m.data, vec![0, 255, 255, 0]);
+    }
+
+    #[test]
+    fn size_change_and_empty_frames_are_errors_naming_sizes() {
+        let mut abl = Abl::new(AblParams::site()).unwrap();
+        let mut m = GrayImage::new(0, 0);
+        let e = abl.apply(&GrayImage::new(0, 5), &mut m).unwrap_err();
+        assert_eq!(e, AblError::EmptyFrame { width: 0, height: 5 });
+        abl.apply(&GrayImage::new(8, 6), &mut m).unwrap();
+        let e = abl.apply(&GrayImage::new(6, 8), &mut m).unwrap_err();
+        assert_eq!(e.to_string(), "frame size changed: model is 8x6, frame is 6x8");
+    }
+
+    #[test]
+    fn mode_parses_and_params_validate() {
+        assert_eq!("exact".parse::<AblMode>().unwrap(), AblMode::Exact);
+        assert_eq!(" Site ".parse::<AblMode>().unwrap(), AblMode::Site);
+        assert!("mog".parse::<AblMode>().is_err());
+        let mut p = AblParams::site();
+        p.alpha_fg = 0.5;
+        assert!(matches!(Abl::new(p), Err(AblError::InvalidParam { field: "alpha_fg", .. })));
+        let mut p = AblParams::exact();
+        p.threshold = 15.5;
+        assert!(Abl::new(p).is_err());
+    }
+
+    #[test]
+    fn site_mode_follows_global_drift_without_false_positives() {
+        let mut abl = Abl::new(AblParams::site()).unwrap();
+        let mut f = GrayImage::new(64, 64);
+        let mut m = GrayImage::new(0, 0);
+        for k in 0..300 {
+            let level = 60.0 + 0.3 * k as f32; // 90 levels over 300 frames
+            for (idx, p) in f.data.iter_mut().enumerate() {
+                *p = (level + ((idx * 7919) % 5) as f32).round() as u8;
+            }
+            abl.apply(&f, &mut m).unwrap();
+            assert!(m.data.iter().all(|&v| v == 0), "false positives at frame {k}");
+        }
+    }
+
+    #[test]
+    fn median_bin_of_known_histogram() {
+        assert_eq!(median_bin(&[1, 1, 5, 1], 8), 2);
+        assert_eq!(median_bin(&[0, 0, 0], 0), 1);
+    }
+}
