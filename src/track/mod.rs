@@ -1,1 +1,9 @@
 //! Multi-object tracking on the omni view: Kalman filters + Hungarian assignment.
+
+pub mod assign;
+pub mod kalman;
+pub mod tracker;
+
+pub use assign::{assign, AssignError, Assignment, Hungarian};
+pub use kalman::{CvNoise, KalmanCv};
+pub use tracker::{Detection, TrackReport, TrackState, Tracker, TrackerConfig, TrackerError, TrackerUpdate};
