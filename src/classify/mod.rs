@@ -1,1 +1,20 @@
 //! Classifiers: shape-feature kNN (omni) and HOG + linear SVM (PTZ).
+//!
+//! - [`features`]: per-blob shape features (area, elongation, H/W in image or radial axes).
+//! - [`knn`]: the omni kNN (k = 5) over z-scored shape features, with its JSON model file.
+//! - [`dataset`]: the omni training-sample CSV and a confusion-matrix evaluation helper.
+//! - [`hog`]: crop (enlarge to 1:1 or 1:2.5, pad, resize) + OpenCV HOG descriptors.
+//! - [`svm`]: binary linear SVMs (pedestrian/motorcycle, car/van, H/W decider), their JSON model
+//!   files, a dual-coordinate-descent trainer (and linfa-svm as an option) and box augmentation.
+//!
+//! Every fallible function returns [`ClassifyError`], whose messages name the file (and line,
+//! column or field) and the problem.
+
+pub mod dataset;
+pub mod error;
+pub mod features;
+pub mod hog;
+pub mod knn;
+pub mod svm;
+
+pub use error::ClassifyError;
