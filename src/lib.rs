@@ -25,6 +25,7 @@ pub mod geom;
 pub mod image;
 pub mod mapping;
 pub mod omni;
+pub mod settings;
 pub mod ptz;
 pub mod sim;
 pub mod track;
