@@ -19,12 +19,14 @@
 
 pub mod class;
 pub mod classify;
+pub mod clock;
 pub mod driver;
 pub mod eval;
 pub mod geom;
 pub mod image;
 pub mod mapping;
 pub mod omni;
+pub mod settings;
 pub mod ptz;
 pub mod sim;
 pub mod track;
