@@ -1,1 +1,25 @@
-fn main(){}
+//! The `hybridcam` command line: a thin front over the library (argument parsing, output, exit
+//! codes). `anyhow` lives only here; every command calls one library entry point.
+
+mod cli;
+
+use clap::Parser;
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    let args = cli::Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("HYBRIDCAM_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match cli::run(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("hybridcam: error: {err:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
