@@ -1,1 +1,3 @@
 //! PTZ side: scheduler (classify vs follow), actor, PTZ loop.
+
+pub mod foreground;

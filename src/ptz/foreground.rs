@@ -1,0 +1,275 @@
+//! Foreground on PTZ frames: OpenCV MOG2 (shadows excluded) → largest blob → its upright box.
+//!
+//! A PTZ frame is only comparable with the previous one while the camera holds still, so frames
+//! taken while it moves are never fed to MOG2; the model restarts on the first still frame after a
+//! move (a fresh model whose first frame is the background) and warms up for a few frames before its
+//! blobs count, because a fresh model flags noise and the just-revealed background.
+//!
+//! MOG2 runs on a frame shrunk by `downscale` (box average): at 1024x768 full-resolution MOG2 costs
+//! ~10 ms a frame, at 1/4 scale well under 1 ms, and the box only needs to be accurate to a few
+//! pixels because its crop is resized to 120 px high for HOG anyway.
+
+use crate::geom::Rect;
+use crate::image::BgrImage;
+use opencv::core::{Mat, Point, Ptr, Size, BORDER_CONSTANT, CV_32S};
+use opencv::prelude::*;
+use opencv::video::BackgroundSubtractorMOG2;
+use opencv::{imgproc, video};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Errors of the PTZ foreground stage.
+#[derive(Debug, Error)]
+pub enum ForegroundError {
+    #[error("PTZ foreground: invalid parameter {name}: {reason}")]
+    Param { name: &'static str, reason: String },
+    #[error("PTZ foreground: frame {frame}: {reason}")]
+    Frame { frame: u64, reason: String },
+    #[error("PTZ foreground: OpenCV: {0}")]
+    OpenCv(String),
+}
+
+impl From<opencv::Error> for ForegroundError {
+    fn from(e: opencv::Error) -> Self {
+        ForegroundError::OpenCv(e.message)
+    }
+}
+
+/// MOG2 and blob parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ForegroundParams {
+    pub history: i32,
+    pub var_threshold: f64,
+    /// Still frames after a restart before blobs are reported.
+    pub warmup_frames: u32,
+    /// Smallest blob (in full-resolution px²) that counts.
+    pub min_area_px: f64,
+    /// Integer shrink factor for MOG2 (1 = full resolution).
+    pub downscale: usize,
+}
+
+impl Default for ForegroundParams {
+    fn default() -> Self {
+        Self { history: 200, var_threshold: 16.0, warmup_frames: 5, min_area_px: 600.0, downscale: 4 }
+    }
+}
+
+impl ForegroundParams {
+    pub fn validate(&self) -> Result<(), ForegroundError> {
+        let bad = |name, reason: &str| Err(ForegroundError::Param { name, reason: reason.into() });
+        if self.history < 1 {
+            return bad("history", "must be ≥ 1");
+        }
+        if !(self.var_threshold.is_finite() && self.var_threshold > 0.0) {
+            return bad("var_threshold", "must be > 0");
+        }
+        if !(1..=16).contains(&self.downscale) {
+            return bad("downscale", "must be in 1..=16");
+        }
+        if !(self.min_area_px.is_finite() && self.min_area_px >= 0.0) {
+            return bad("min_area_px", "must be ≥ 0");
+        }
+        Ok(())
+    }
+}
+
+/// What one frame gave.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ForegroundResult {
+    /// The camera was moving: the frame was not used.
+    SkippedMoving,
+    /// The model is warming up after a restart.
+    WarmingUp { remaining: u32 },
+    /// The largest blob (full-resolution box and area), if any reached `min_area_px`.
+    Ready { blob: Option<PtzBlob> },
+}
+
+/// The largest foreground blob of a PTZ frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PtzBlob {
+    pub bbox: Rect,
+    pub area_px: f64,
+}
+
+/// MOG2 foreground for one PTZ camera. Holds OpenCV objects: keep it on one thread.
+pub struct PtzForeground {
+    params: ForegroundParams,
+    mog: Ptr<BackgroundSubtractorMOG2>,
+    needs_restart: bool,
+    still_frames: u32,
+    frames: u64,
+    small: BgrImage,
+    mask: Mat,
+    clean: Mat,
+    kernel: Mat,
+    labels: Mat,
+    stats: Mat,
+    centroids: Mat,
+}
+
+impl PtzForeground {
+    pub fn new(params: ForegroundParams) -> Result<Self, ForegroundError> {
+        params.validate()?;
+        let kernel = imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(3, 3), Point::new(-1, -1))?;
+        Ok(Self {
+            params,
+            mog: video::create_background_subtractor_mog2(params.history, params.var_threshold, true)?,
+            needs_restart: true,
+            still_frames: 0,
+            frames: 0,
+            small: BgrImage::new(0, 0),
+            mask: Mat::default(),
+            clean: Mat::default(),
+            kernel,
+            labels: Mat::default(),
+            stats: Mat::default(),
+            centroids: Mat::default(),
+        })
+    }
+
+    pub fn params(&self) -> &ForegroundParams {
+        &self.params
+    }
+
+    /// Forces a restart on the next still frame (e.g. after the zoom changed).
+    pub fn restart(&mut self) {
+        self.needs_restart = true;
+    }
+
+    /// The cleaned foreground mask of the last used frame (downscaled).
+    pub fn mask(&self) -> &Mat {
+        &self.clean
+    }
+
+    /// Feeds one frame; `camera_moving` is the driver's word for the exposure of this frame.
+    pub fn feed(&mut self, frame: &BgrImage, camera_moving: bool) -> Result<ForegroundResult, ForegroundError> {
+        let index = self.frames;
+        self.frames += 1;
+        if camera_moving {
+            self.needs_restart = true;
+            return Ok(ForegroundResult::SkippedMoving);
+        }
+        let d = self.params.downscale;
+        if frame.width < d || frame.height < d || frame.data.len() != frame.width * frame.height * 3 {
+            return Err(ForegroundError::Frame { frame: index, reason: format!("{}x{} frame is too small or malformed", frame.width, frame.height) });
+        }
+        shrink_box(frame, d, &mut self.small);
+        let small = crate::video::bgr_to_mat(&self.small)?;
+        use opencv::video::BackgroundSubtractorTrait;
+        if self.needs_restart {
+            self.needs_restart = false;
+            self.still_frames = 0;
+            self.mog = video::create_background_subtractor_mog2(self.params.history, self.params.var_threshold, true)?;
+            BackgroundSubtractorTrait::apply(&mut self.mog, &small, &mut self.mask, -1.0)?;
+            return Ok(ForegroundResult::WarmingUp { remaining: self.params.warmup_frames });
+        }
+        BackgroundSubtractorTrait::apply(&mut self.mog, &small, &mut self.mask, -1.0)?;
+        self.still_frames += 1;
+        // MOG2 marks shadows 127 and foreground 255: keep only the foreground.
+        let mut fg = Mat::default();
+        imgproc::threshold(&self.mask, &mut fg, 200.0, 255.0, imgproc::THRESH_BINARY)?;
+        let border = imgproc::morphology_default_border_value()?;
+        imgproc::morphology_ex(&fg, &mut self.clean, imgproc::MORPH_OPEN, &self.kernel, Point::new(-1, -1), 1, BORDER_CONSTANT, border)?;
+        if self.still_frames <= self.params.warmup_frames {
+            return Ok(ForegroundResult::WarmingUp { remaining: self.params.warmup_frames + 1 - self.still_frames });
+        }
+        let n = imgproc::connected_components_with_stats(&self.clean, &mut self.labels, &mut self.stats, &mut self.centroids, 8, CV_32S)?;
+        let mut best: Option<(i32, i32)> = None;
+        for label in 1..n {
+            let area = *self.stats.at_2d::<i32>(label, imgproc::CC_STAT_AREA)?;
+            if best.is_none_or(|(_, a)| area > a) {
+                best = Some((label, area));
+            }
+        }
+        let scale = d as f64;
+        let blob = match best {
+            Some((label, area)) if area as f64 * scale * scale >= self.params.min_area_px => {
+                let s = |c| self.stats.at_2d::<i32>(label, c).map(|v| *v as f64);
+                let (x, y, w, h) = (s(imgproc::CC_STAT_LEFT)?, s(imgproc::CC_STAT_TOP)?, s(imgproc::CC_STAT_WIDTH)?, s(imgproc::CC_STAT_HEIGHT)?);
+                Some(PtzBlob { bbox: Rect::new(x * scale, y * scale, w * scale, h * scale), area_px: area as f64 * scale * scale })
+            }
+            _ => None,
+        };
+        Ok(ForegroundResult::Ready { blob })
+    }
+}
+
+/// Box-average shrink by an integer factor (the last partial rows/columns are dropped).
+fn shrink_box(src: &BgrImage, d: usize, out: &mut BgrImage) {
+    let (w, h) = (src.width / d, src.height / d);
+    out.width = w;
+    out.height = h;
+    out.data.resize(w * h * 3, 0);
+    let mut acc = vec![0u32; w * 3];
+    let norm = (d * d) as u32;
+    for oy in 0..h {
+        acc.fill(0);
+        for sy in oy * d..oy * d + d {
+            let row = &src.data[sy * src.width * 3..(sy * src.width + w * d) * 3];
+            for (ox, px) in row.chunks_exact(3 * d).enumerate() {
+                let a = &mut acc[ox * 3..ox * 3 + 3];
+                for p in px.chunks_exact(3) {
+                    a[0] += p[0] as u32;
+                    a[1] += p[1] as u32;
+                    a[2] += p[2] as u32;
+                }
+            }
+        }
+        let orow = &mut out.data[oy * w * 3..(oy + 1) * w * 3];
+        for (o, a) in orow.iter_mut().zip(&acc) {
+            *o = ((a + norm / 2) / norm) as u8;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene(obj_x: Option<usize>) -> BgrImage {
+        let mut img = BgrImage::new(256, 192);
+        for y in 0..192 {
+            for x in 0..256 {
+                let v = ((x * 7 + y * 13) % 40 + 80) as u8;
+                img.set(x, y, [v, v, v]);
+            }
+        }
+        if let Some(ox) = obj_x {
+            for y in 60..140 {
+                for x in ox..ox + 40 {
+                    img.set(x, y, [230, 240, 250]);
+                }
+            }
+        }
+        img
+    }
+
+    #[test]
+    fn skips_moving_frames_warms_up_and_finds_the_object() {
+        let mut fg = PtzForeground::new(ForegroundParams { downscale: 2, warmup_frames: 4, min_area_px: 100.0, ..Default::default() }).unwrap();
+        assert_eq!(fg.feed(&scene(None), true).unwrap(), ForegroundResult::SkippedMoving);
+        for _ in 0..4 {
+            assert!(matches!(fg.feed(&scene(None), false).unwrap(), ForegroundResult::WarmingUp { .. }));
+        }
+        assert!(matches!(fg.feed(&scene(None), false).unwrap(), ForegroundResult::WarmingUp { remaining: 1 }));
+        assert_eq!(fg.feed(&scene(None), false).unwrap(), ForegroundResult::Ready { blob: None });
+        let ForegroundResult::Ready { blob: Some(b) } = fg.feed(&scene(Some(100)), false).unwrap() else { panic!("no blob") };
+        assert!((b.bbox.x - 100.0).abs() <= 2.0 && (b.bbox.w - 40.0).abs() <= 4.0 && (b.bbox.h - 80.0).abs() <= 4.0, "{b:?}");
+        // A move restarts the model.
+        assert_eq!(fg.feed(&scene(Some(100)), true).unwrap(), ForegroundResult::SkippedMoving);
+        assert!(matches!(fg.feed(&scene(Some(100)), false).unwrap(), ForegroundResult::WarmingUp { .. }));
+    }
+
+    #[test]
+    fn shrink_averages_blocks() {
+        let mut img = BgrImage::new(4, 2);
+        img.set(0, 0, [4, 8, 12]);
+        let mut out = BgrImage::new(0, 0);
+        shrink_box(&img, 2, &mut out);
+        assert_eq!((out.width, out.height), (2, 1));
+        assert_eq!(out.get(0, 0), [1, 2, 3]);
+        assert!(PtzForeground::new(ForegroundParams { downscale: 0, ..Default::default() }).is_err());
+    }
+}
