@@ -193,6 +193,9 @@ pub struct Abl {
     params: AblParams,
     /// Exact mode: `lut[(I << 8) | B]` = new background byte.
     lut: Vec<u8>,
+    /// Exact mode with α = 0.05: the update is computed arithmetically (see [`exact_step_fast`]);
+    /// set only after checking it against the table for all 65,536 pairs.
+    fast: bool,
     model: Model,
     width: usize,
     height: usize,
@@ -218,9 +221,11 @@ impl Abl {
         } else {
             Vec::new()
         };
+        let fast = params.mode == AblMode::Exact && fast_path_agrees(&lut);
         Ok(Self {
             params,
             lut,
+            fast,
             model: Model::Empty,
             width: 0,
             height: 0,
@@ -299,8 +304,12 @@ impl Abl {
             Model::Exact { bg } => {
                 // The threshold was validated to a whole number in [0, 255).
                 let t = self.params.threshold as u8;
-                threshold_absdiff(px, bg, t, &mut mask.data);
-                learn_exact(&self.lut, px, bg);
+                if self.fast {
+                    exact_step_fast(&self.lut, px, bg, t, &mut mask.data);
+                } else {
+                    threshold_absdiff(px, bg, t, &mut mask.data);
+                    learn_exact(&self.lut, px, bg);
+                }
             }
             Model::Site { bg } => {
                 let p = &self.params;
@@ -342,6 +351,61 @@ fn learn_exact(lut: &[u8], px: &[u8], bg: &mut [u8]) {
     for (b, &p) in bc.into_remainder().iter_mut().zip(pc.remainder()) {
         *b = lut[(p as usize) << 8 | *b as usize];
     }
+}
+
+/// Pixels per block of the fast exact step (one vector-friendly fixed-size loop).
+const FAST_BLOCK: usize = 32;
+
+/// The α = 0.05 update without the table: away from ties, bgslibrary's byte is
+/// `B + round(d / 20)` with `d = I − B`, i.e. `B + floor((d + 270) / 20) − 13`, and the division by
+/// 20 is an exact 16-bit multiply-high for these operands. At ties (`d ≡ 10 mod 20`) the float
+/// rounding decides, so those pixels (rare: a few % of moving-object pixels) take the table.
+#[inline(always)]
+fn fast_update(i: u8, b: u8) -> (u8, bool) {
+    let e = (i as i16 - b as i16 + 270) as u16; // 15 ..= 525
+    let q = ((e as u32 * 3277) >> 16) as u16; // floor(e / 20)
+    let tie = e == q * 20;
+    ((b as i16 + q as i16 - 13) as u8, tie)
+}
+
+/// Whether [`fast_update`] equals the table on every non-tie pair (true for α = 0.05 only).
+fn fast_path_agrees(lut: &[u8]) -> bool {
+    (0..65536usize).all(|k| {
+        let (i, b) = ((k >> 8) as u8, k as u8);
+        let (v, tie) = fast_update(i, b);
+        tie || lut.get(k) == Some(&v)
+    })
+}
+
+/// Exact-mode mask and update in one pass, blocks of [`FAST_BLOCK`] pixels: the arithmetic
+/// update and the mask vectorise; blocks holding a tie patch those pixels from the table.
+fn exact_step_fast(lut: &[u8], px: &[u8], bg: &mut [u8], t: u8, mask: &mut [u8]) {
+    let Ok(lut) = <&[u8; 65536]>::try_from(lut) else { return };
+    let mut bc = bg.chunks_exact_mut(FAST_BLOCK);
+    let mut pc = px.chunks_exact(FAST_BLOCK);
+    let mut mc = mask.chunks_exact_mut(FAST_BLOCK);
+    for ((b, p), m) in (&mut bc).zip(&mut pc).zip(&mut mc) {
+        let mut old = [0u8; FAST_BLOCK];
+        old.copy_from_slice(b);
+        let mut ties = 0u8;
+        for k in 0..FAST_BLOCK {
+            let (i, ob) = (p[k], old[k]);
+            m[k] = if i.abs_diff(ob) > t { 255 } else { 0 };
+            let (v, tie) = fast_update(i, ob);
+            b[k] = v;
+            ties |= tie as u8;
+        }
+        if ties != 0 {
+            for k in 0..FAST_BLOCK {
+                if fast_update(p[k], old[k]).1 {
+                    b[k] = lut[(p[k] as usize) << 8 | old[k] as usize];
+                }
+            }
+        }
+    }
+    let (b, p, m) = (bc.into_remainder(), pc.remainder(), mc.into_remainder());
+    threshold_absdiff(p, b, t, m);
+    learn_exact(lut, p, b);
 }
 
 /// One site-mode step: mask against the offset-corrected background, then selective update.
@@ -421,6 +485,26 @@ mod tests {
                 assert_eq!(bgs_update_byte(i, b, 0.05, true), slow, "FMA path I={i} B={b}");
             }
         }
+    }
+
+    #[test]
+    fn fast_exact_step_equals_table_path() {
+        let abl = Abl::new(AblParams::exact()).unwrap();
+        assert!(abl.fast, "α = 0.05 must take the arithmetic path");
+        let mut slow_p = AblParams::exact();
+        slow_p.alpha = 0.07;
+        assert!(!Abl::new(slow_p).unwrap().fast, "other α use the table");
+        // Every (I, B) pair once, in a length that leaves a remainder block.
+        let n = 65536 + 7;
+        let px: Vec<u8> = (0..n).map(|k| (k >> 8) as u8).collect();
+        let bg0: Vec<u8> = (0..n).map(|k| k as u8).collect();
+        let (mut bg_fast, mut bg_slow) = (bg0.clone(), bg0.clone());
+        let (mut m_fast, mut m_slow) = (vec![0u8; n], vec![0u8; n]);
+        exact_step_fast(&abl.lut, &px, &mut bg_fast, 15, &mut m_fast);
+        threshold_absdiff(&px, &bg_slow.clone(), 15, &mut m_slow);
+        learn_exact(&abl.lut, &px, &mut bg_slow);
+        assert_eq!(m_fast, m_slow);
+        assert_eq!(bg_fast, bg_slow);
     }
 
     #[test]
