@@ -1,3 +1,4 @@
 //! PTZ side: scheduler (classify vs follow), actor, PTZ loop.
 
 pub mod foreground;
+pub mod scheduler;

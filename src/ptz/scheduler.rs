@@ -1,0 +1,403 @@
+//! Scheduling one PTZ between two jobs: *classify* (aim ahead of an object that entered the
+//! classification region, hold still, classify it as it crosses) and *follow* (track an object of
+//! the operator's target class at high resolution).
+//!
+//! Pure policy: it consumes omni events and track snapshots and says which job the PTZ serves; the
+//! PTZ loop turns the job into poses and reports back when a classify job is done. Every decision
+//! — start, finish, preemption, skip — is an event with a reason, so the dashboard can show what
+//! the camera does and why (Frigate's split: policy here, transport in the driver).
+//!
+//! Policy ([`SchedulePolicy`]):
+//! - `FollowFirst` (default): an operator asked for the target class, so a valid follow target
+//!   preempts a classify job; classify jobs queue meanwhile and are skipped when their object has
+//!   left the region before the camera is free.
+//! - `ClassifyFirst`: classification of every object comes first; following happens only while no
+//!   classify job is pending, and is resumed afterwards if its target is still valid.
+//! In both, the follow job keeps its first target while that track lives and keeps the target
+//! class, then takes the next candidate (oldest first) or the camera goes home.
+
+use crate::class::ObjectClass;
+use crate::omni::pipeline::{OmniEvent, OmniFrame};
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, VecDeque};
+use thiserror::Error;
+
+/// Errors of scheduler configuration.
+#[derive(Debug, Error, PartialEq)]
+pub enum SchedulerError {
+    #[error("scheduler config: {name}: {reason}")]
+    Config { name: &'static str, reason: String },
+}
+
+/// Which job wins when both want the camera.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SchedulePolicy {
+    FollowFirst,
+    ClassifyFirst,
+}
+
+/// Scheduler settings (validated once).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SchedulerConfig {
+    pub policy: SchedulePolicy,
+    pub classify_enabled: bool,
+    pub follow_enabled: bool,
+    /// The class to follow (`None`: no following).
+    pub target_class: Option<ObjectClass>,
+    /// Longest a classify job may hold the camera, seconds.
+    pub classify_max_s: f64,
+    /// Classify jobs waiting longer than this are skipped (their object has moved on), seconds.
+    pub classify_max_wait_s: f64,
+    /// Longest queue of classify jobs; older ones are skipped first.
+    pub classify_max_queue: usize,
+}
+
+impl Default for SchedulerConfig {
+    fn default() -> Self {
+        Self {
+            policy: SchedulePolicy::FollowFirst,
+            classify_enabled: true,
+            follow_enabled: true,
+            target_class: None,
+            classify_max_s: 4.0,
+            classify_max_wait_s: 1.5,
+            classify_max_queue: 8,
+        }
+    }
+}
+
+impl SchedulerConfig {
+    pub fn validate(&self) -> Result<(), SchedulerError> {
+        let bad = |name, reason: &str| Err(SchedulerError::Config { name, reason: reason.into() });
+        if !(self.classify_max_s.is_finite() && self.classify_max_s > 0.0) {
+            return bad("classify_max_s", "must be > 0");
+        }
+        if !(self.classify_max_wait_s.is_finite() && self.classify_max_wait_s >= 0.0) {
+            return bad("classify_max_wait_s", "must be ≥ 0");
+        }
+        if self.classify_max_queue == 0 {
+            return bad("classify_max_queue", "must be ≥ 1");
+        }
+        Ok(())
+    }
+}
+
+/// What the PTZ is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "mode", rename_all = "snake_case")]
+pub enum Job {
+    /// Nothing to do: at (or going to) home.
+    Idle,
+    Classify { track_id: u64, since_s: f64 },
+    Follow { track_id: u64, since_s: f64 },
+}
+
+impl Job {
+    pub fn track_id(&self) -> Option<u64> {
+        match self {
+            Job::Idle => None,
+            Job::Classify { track_id, .. } | Job::Follow { track_id, .. } => Some(*track_id),
+        }
+    }
+}
+
+/// The kind of a job, for events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobKind {
+    Classify,
+    Follow,
+}
+
+/// A scheduling decision, with its reason.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum ScheduleEvent {
+    Started { kind: JobKind, track_id: u64, t_s: f64, reason: &'static str },
+    Finished { kind: JobKind, track_id: u64, t_s: f64, reason: &'static str },
+    Skipped { kind: JobKind, track_id: u64, t_s: f64, reason: &'static str },
+    WentHome { t_s: f64 },
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    track_id: u64,
+    entered_s: f64,
+}
+
+/// The one-PTZ scheduler. Owned by the PTZ loop thread.
+#[derive(Debug, Clone)]
+pub struct Scheduler {
+    cfg: SchedulerConfig,
+    job: Job,
+    classify_queue: VecDeque<Pending>,
+    /// Decided omni class of each live confirmed track (for follow candidates).
+    classes: BTreeMap<u64, Option<ObjectClass>>,
+    /// Follow candidates in the order their class became known.
+    follow_order: Vec<u64>,
+}
+
+impl Scheduler {
+    pub fn new(cfg: SchedulerConfig) -> Result<Self, SchedulerError> {
+        cfg.validate()?;
+        Ok(Self { cfg, job: Job::Idle, classify_queue: VecDeque::new(), classes: BTreeMap::new(), follow_order: Vec::new() })
+    }
+
+    pub fn config(&self) -> &SchedulerConfig {
+        &self.cfg
+    }
+    pub fn job(&self) -> Job {
+        self.job
+    }
+    /// Track ids waiting for a classify job, oldest first.
+    pub fn classify_queue(&self) -> Vec<u64> {
+        self.classify_queue.iter().map(|p| p.track_id).collect()
+    }
+
+    /// Changes the target class (operator action); a follow job on another class ends at once.
+    pub fn set_target_class(&mut self, class: Option<ObjectClass>, t_s: f64) -> Vec<ScheduleEvent> {
+        self.cfg.target_class = class;
+        let mut ev = Vec::new();
+        if let Job::Follow { track_id, .. } = self.job {
+            if self.classes.get(&track_id).copied().flatten() != class {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "target class changed" });
+                self.job = Job::Idle;
+            }
+        }
+        self.pick(t_s, &mut ev);
+        ev
+    }
+
+    pub fn set_follow_enabled(&mut self, on: bool, t_s: f64) -> Vec<ScheduleEvent> {
+        self.cfg.follow_enabled = on;
+        let mut ev = Vec::new();
+        if let (false, Job::Follow { track_id, .. }) = (on, self.job) {
+            ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "following turned off" });
+            self.job = Job::Idle;
+        }
+        self.pick(t_s, &mut ev);
+        ev
+    }
+
+    /// The PTZ loop finished classifying `track_id` (it saw the object cross, or gave up).
+    pub fn classify_done(&mut self, track_id: u64, t_s: f64, reason: &'static str) -> Vec<ScheduleEvent> {
+        let mut ev = Vec::new();
+        if let Job::Classify { track_id: current, .. } = self.job {
+            if current == track_id {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Classify, track_id, t_s, reason });
+                self.job = Job::Idle;
+                self.pick(t_s, &mut ev);
+            }
+        }
+        ev
+    }
+
+    /// Ingests one omni frame (its events and live tracks) at time `t_s`.
+    pub fn on_omni(&mut self, t_s: f64, frame: &OmniFrame) -> Vec<ScheduleEvent> {
+        let mut ev = Vec::new();
+        for e in &frame.events {
+            match *e {
+                OmniEvent::EnteredRegion { track_id, .. } if self.cfg.classify_enabled => {
+                    self.classify_queue.push_back(Pending { track_id, entered_s: t_s });
+                    while self.classify_queue.len() > self.cfg.classify_max_queue {
+                        if let Some(old) = self.classify_queue.pop_front() {
+                            ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id: old.track_id, t_s, reason: "classify queue full" });
+                        }
+                    }
+                }
+                OmniEvent::Classified { track_id, class, .. } => {
+                    self.classes.insert(track_id, class);
+                    if !self.follow_order.contains(&track_id) {
+                        self.follow_order.push(track_id);
+                    }
+                }
+                OmniEvent::Lost { track_id, .. } => self.forget(track_id, t_s, &mut ev),
+                _ => {}
+            }
+        }
+        // Tracks that vanished from the live list without a Lost event are forgotten too.
+        let live: Vec<u64> = frame.tracks.iter().map(|t| t.id).collect();
+        let gone: Vec<u64> = self.classes.keys().copied().filter(|id| !live.contains(id)).collect();
+        for id in gone {
+            self.forget(id, t_s, &mut ev);
+        }
+        if let Job::Classify { track_id, since_s } = self.job {
+            if t_s - since_s > self.cfg.classify_max_s {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Classify, track_id, t_s, reason: "classify time limit" });
+                self.job = Job::Idle;
+            }
+        }
+        self.pick(t_s, &mut ev);
+        ev
+    }
+
+    fn forget(&mut self, track_id: u64, t_s: f64, ev: &mut Vec<ScheduleEvent>) {
+        self.classes.remove(&track_id);
+        self.follow_order.retain(|&id| id != track_id);
+        if let Some(pos) = self.classify_queue.iter().position(|p| p.track_id == track_id) {
+            self.classify_queue.remove(pos);
+            ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id, t_s, reason: "track lost before the PTZ was free" });
+        }
+        match self.job {
+            Job::Classify { track_id: cur, .. } if cur == track_id => {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Classify, track_id, t_s, reason: "track lost" });
+                self.job = Job::Idle;
+            }
+            Job::Follow { track_id: cur, .. } if cur == track_id => {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "track lost" });
+                self.job = Job::Idle;
+            }
+            _ => {}
+        }
+    }
+
+    fn follow_candidate(&self) -> Option<u64> {
+        if !self.cfg.follow_enabled {
+            return None;
+        }
+        let target = self.cfg.target_class?;
+        self.follow_order.iter().copied().find(|id| self.classes.get(id).copied().flatten() == Some(target))
+    }
+
+    fn next_classify(&mut self, t_s: f64, ev: &mut Vec<ScheduleEvent>) -> Option<u64> {
+        while let Some(p) = self.classify_queue.pop_front() {
+            if t_s - p.entered_s <= self.cfg.classify_max_wait_s {
+                return Some(p.track_id);
+            }
+            ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id: p.track_id, t_s, reason: "waited too long: object has moved on" });
+        }
+        None
+    }
+
+    /// Chooses the job for now by the policy (see the module docs).
+    fn pick(&mut self, t_s: f64, ev: &mut Vec<ScheduleEvent>) {
+        let follow = self.follow_candidate();
+        match (self.job, self.cfg.policy) {
+            (Job::Follow { .. }, SchedulePolicy::FollowFirst) => {}
+            (Job::Follow { track_id, .. }, SchedulePolicy::ClassifyFirst) => {
+                if let Some(next) = self.next_classify(t_s, ev) {
+                    ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "preempted by a classify job" });
+                    self.start(JobKind::Classify, next, t_s, "object entered the region", ev);
+                }
+            }
+            (Job::Classify { track_id, .. }, SchedulePolicy::FollowFirst) => {
+                if let Some(f) = follow {
+                    ev.push(ScheduleEvent::Finished { kind: JobKind::Classify, track_id, t_s, reason: "preempted by a follow target" });
+                    self.start(JobKind::Follow, f, t_s, "object of the target class", ev);
+                }
+            }
+            (Job::Classify { .. }, SchedulePolicy::ClassifyFirst) => {}
+            (Job::Idle, policy) => {
+                let follow_now = policy == SchedulePolicy::FollowFirst || self.classify_queue.is_empty();
+                if let (true, Some(f)) = (follow_now, follow) {
+                    self.start(JobKind::Follow, f, t_s, "object of the target class", ev);
+                } else if let Some(c) = self.next_classify(t_s, ev) {
+                    self.start(JobKind::Classify, c, t_s, "object entered the region", ev);
+                } else if let Some(f) = follow {
+                    self.start(JobKind::Follow, f, t_s, "object of the target class", ev);
+                }
+            }
+        }
+    }
+
+    fn start(&mut self, kind: JobKind, track_id: u64, t_s: f64, reason: &'static str, ev: &mut Vec<ScheduleEvent>) {
+        self.job = match kind {
+            JobKind::Classify => Job::Classify { track_id, since_s: t_s },
+            JobKind::Follow => Job::Follow { track_id, since_s: t_s },
+        };
+        ev.push(ScheduleEvent::Started { kind, track_id, t_s, reason });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geom::{Point2, Rect};
+    use crate::omni::pipeline::OmniTrack;
+    use crate::track::tracker::TrackState;
+
+    fn track(id: u64) -> OmniTrack {
+        OmniTrack {
+            id,
+            state: TrackState::Confirmed,
+            bbox: Rect::new(0.0, 0.0, 10.0, 10.0),
+            centroid: Point2::new(5.0, 5.0),
+            velocity: Point2::new(1.0, 0.0),
+            theta_deg: 0.0,
+            in_region: true,
+            frame_class: None,
+            class: None,
+            votes: [0; 4],
+            blob: None,
+        }
+    }
+
+    fn entered(id: u64) -> OmniEvent {
+        OmniEvent::EnteredRegion {
+            track_id: id,
+            frame: 0,
+            theta_deg: 25.0,
+            bbox: Rect::new(0.0, 0.0, 1.0, 1.0),
+            centroid: Point2::new(0.0, 0.0),
+            velocity: Point2::new(0.0, 0.0),
+        }
+    }
+
+    fn frame(ids: &[u64], events: Vec<OmniEvent>) -> OmniFrame {
+        OmniFrame { frame: 0, tracks: ids.iter().map(|&i| track(i)).collect(), events }
+    }
+
+    fn classified(id: u64, c: ObjectClass) -> OmniEvent {
+        OmniEvent::Classified { track_id: id, frame: 0, class: Some(c), votes: [0; 4] }
+    }
+
+    #[test]
+    fn classify_jobs_run_in_order_and_stale_ones_are_skipped() {
+        let mut s = Scheduler::new(SchedulerConfig::default()).unwrap();
+        s.on_omni(0.0, &frame(&[1, 2, 3], vec![entered(1), entered(2)]));
+        assert_eq!(s.job(), Job::Classify { track_id: 1, since_s: 0.0 });
+        s.on_omni(0.5, &frame(&[1, 2, 3], vec![entered(3)]));
+        // Job 1 done at 2.0 s: job 2 (entered at 0.0) waited > 1.5 s and is skipped; 3 is served.
+        let ev = s.classify_done(1, 2.0, "object crossed the view");
+        assert!(ev.iter().any(|e| matches!(e, ScheduleEvent::Skipped { track_id: 2, .. })), "{ev:?}");
+        assert_eq!(s.job(), Job::Classify { track_id: 3, since_s: 2.0 });
+        // Time limit.
+        let ev = s.on_omni(6.5, &frame(&[1, 2, 3], vec![]));
+        assert!(ev.iter().any(|e| matches!(e, ScheduleEvent::Finished { track_id: 3, reason: "classify time limit", .. })));
+        assert_eq!(s.job(), Job::Idle);
+    }
+
+    #[test]
+    fn follow_first_preempts_classify_and_keeps_its_first_target() {
+        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Car), ..Default::default() };
+        let mut s = Scheduler::new(cfg).unwrap();
+        s.on_omni(0.0, &frame(&[1, 2, 3], vec![entered(1)]));
+        assert!(matches!(s.job(), Job::Classify { track_id: 1, .. }));
+        s.on_omni(0.1, &frame(&[1, 2, 3], vec![classified(2, ObjectClass::Car)]));
+        assert!(matches!(s.job(), Job::Follow { track_id: 2, .. }));
+        s.on_omni(0.2, &frame(&[1, 2, 3], vec![classified(3, ObjectClass::Car)]));
+        assert!(matches!(s.job(), Job::Follow { track_id: 2, .. }), "stays on the first target");
+        // Track 2 vanishes → next candidate 3.
+        let ev = s.on_omni(0.3, &frame(&[1, 3], vec![]));
+        assert!(ev.iter().any(|e| matches!(e, ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 2, .. })));
+        assert!(matches!(s.job(), Job::Follow { track_id: 3, .. }));
+        // Operator switches the target away: the follow ends.
+        s.set_target_class(Some(ObjectClass::Van), 0.4);
+        assert_eq!(s.job(), Job::Idle);
+    }
+
+    #[test]
+    fn classify_first_interrupts_follow_and_resumes_it() {
+        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), policy: SchedulePolicy::ClassifyFirst, ..Default::default() };
+        let mut s = Scheduler::new(cfg).unwrap();
+        s.on_omni(0.0, &frame(&[5], vec![classified(5, ObjectClass::Pedestrian)]));
+        assert!(matches!(s.job(), Job::Follow { track_id: 5, .. }));
+        s.on_omni(0.1, &frame(&[5, 6], vec![entered(6)]));
+        assert!(matches!(s.job(), Job::Classify { track_id: 6, .. }));
+        s.classify_done(6, 1.0, "object crossed the view");
+        assert!(matches!(s.job(), Job::Follow { track_id: 5, .. }));
+        assert!(Scheduler::new(SchedulerConfig { classify_max_queue: 0, ..Default::default() }).is_err());
+    }
+}
