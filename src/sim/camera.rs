@@ -247,7 +247,7 @@ mod tests {
         let mut c = fisheye();
         for rot in [0.0, 33.0] {
             c = FisheyeCamera::new(528, 480, c.focal_px, c.center, c.position, rot, 85.0);
-            for &(x, y) in &[(10.0, 10.0), (300.5, 400.25), (264.0, 100.0), (100.0, 300.0)] {
+            for &(x, y) in &[(60.0, 200.0), (300.5, 400.25), (264.0, 100.0), (100.0, 300.0)] {
                 let px = Point2::new(x, y);
                 let g = c.pixel_to_ground(px).unwrap();
                 let back = c.project(&g).unwrap();

@@ -6,6 +6,7 @@
 //! from the cameras across the road. Every table denies unknown keys; every field has a default,
 //! so a scenario file only needs the values it changes.
 
+use crate::driver::sim::{DynamicsError, PtzDynamics};
 use crate::driver::PtzPose;
 use crate::settings::{self, SettingsError};
 use serde::{Deserialize, Serialize};
@@ -32,7 +33,7 @@ fn invalid(key: &str, message: impl Into<String>) -> ScenarioError {
 pub struct Scenario {
     /// Seed of every random choice (traffic, shapes, colours, textures, noise).
     pub seed: u64,
-    /// Length of a run in seconds (used by the CLI's `simulate`).
+    /// Length of a run in seconds (the default `--seconds` of `hybridcam sim render`).
     pub duration_s: f64,
     /// Frame rate of both cameras (frames per simulated second).
     pub fps: f64,
@@ -207,28 +208,45 @@ impl From<Pose> for PtzPose {
     }
 }
 
-/// PTZ motion limits (used by the simulated driver).
+/// PTZ motion limits, handed to the simulated driver's mechanics
+/// ([`crate::driver::sim::PtzMechanics`]); same names and meaning as
+/// [`crate::driver::sim::PtzDynamics`], but every key optional.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Dynamics {
     /// Delay from a command to the start of motion.
     pub latency_s: f64,
-    pub max_pan_speed_deg_s: f64,
-    pub max_tilt_speed_deg_s: f64,
-    /// Angular acceleration limit for pan and tilt.
+    /// Pan and tilt speed limit.
+    pub max_speed_deg_s: f64,
+    /// Pan and tilt acceleration (and braking) limit.
     pub max_accel_deg_s2: f64,
-    /// Zoom changes by at most this factor per second (e.g. 2: 1x→2x takes 1 s).
-    pub zoom_speed_factor_s: f64,
+    /// Zoom multiplies by this factor per second while zooming (e.g. 3.57: 1x→24x in 2.5 s).
+    pub zoom_rate_per_s: f64,
+    /// How close counts as "arrived" for callers.
+    pub settle_tolerance_deg: f64,
 }
 
 impl Default for Dynamics {
     fn default() -> Self {
+        let d = PtzDynamics::default();
         Self {
-            latency_s: 0.15,
-            max_pan_speed_deg_s: 120.0,
-            max_tilt_speed_deg_s: 60.0,
-            max_accel_deg_s2: 300.0,
-            zoom_speed_factor_s: 2.0,
+            latency_s: d.latency_s,
+            max_speed_deg_s: d.max_speed_deg_s,
+            max_accel_deg_s2: d.max_accel_deg_s2,
+            zoom_rate_per_s: d.zoom_rate_per_s,
+            settle_tolerance_deg: d.settle_tolerance_deg,
+        }
+    }
+}
+
+impl From<&Dynamics> for PtzDynamics {
+    fn from(d: &Dynamics) -> Self {
+        PtzDynamics {
+            latency_s: d.latency_s,
+            max_speed_deg_s: d.max_speed_deg_s,
+            max_accel_deg_s2: d.max_accel_deg_s2,
+            zoom_rate_per_s: d.zoom_rate_per_s,
+            settle_tolerance_deg: d.settle_tolerance_deg,
         }
     }
 }
@@ -282,7 +300,7 @@ impl Default for Traffic {
 pub struct Imaging {
     /// Standard deviation of additive Gaussian sensor noise, grey levels (0..30).
     pub noise_sigma: f64,
-    /// Exposure time; a PTZ moving during it gives motion blur (used by `render_sequence`).
+    /// Exposure time; a PTZ moving during it gives motion blur ([`super::render::render_to_dir`]).
     pub exposure_s: f64,
     /// Relative amplitude of the slow global gain drift (0.05 = ±5 %).
     pub drift_amplitude: f64,
@@ -464,16 +482,10 @@ impl Scenario {
         if pz <= 0.5 {
             return Err(invalid("ptz.offset_m", format!("PTZ would be {pz} m above ground")));
         }
-        let d = &p.dynamics;
-        nonneg("ptz.dynamics.latency_s", d.latency_s)?;
-        pos("ptz.dynamics.max_pan_speed_deg_s", d.max_pan_speed_deg_s)?;
-        pos("ptz.dynamics.max_tilt_speed_deg_s", d.max_tilt_speed_deg_s)?;
-        pos("ptz.dynamics.max_accel_deg_s2", d.max_accel_deg_s2)?;
-        if !(d.zoom_speed_factor_s > 1.0 && d.zoom_speed_factor_s.is_finite()) {
-            return Err(invalid(
-                "ptz.dynamics.zoom_speed_factor_s",
-                format!("must be > 1, got {}", d.zoom_speed_factor_s),
-            ));
+        if let Err(DynamicsError::Invalid { field, value, problem }) =
+            PtzDynamics::from(&p.dynamics).validate()
+        {
+            return Err(invalid(&format!("ptz.dynamics.{field}"), format!("{problem}, got {value}")));
         }
         let t = &self.traffic;
         for (name, c) in [

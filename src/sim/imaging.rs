@@ -1,0 +1,165 @@
+//! The sensor: slow global illumination drift, additive Gaussian noise, and PTZ motion blur.
+//!
+//! Noise speed: a Gaussian draw per pixel and channel would cost more than the whole render, so
+//! the sensor draws one table of Gaussian samples once (from the scenario seed) and every image
+//! row reads a window of it at a start chosen by hashing (seed, camera, frame, row). Rows and
+//! frames therefore get different, reproducible noise; the only cost is that two rows may share
+//! a window (1 in 2^18), which no algorithm downstream can exploit.
+
+use super::scenario::Imaging;
+use nalgebra::Matrix3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand::Rng;
+
+/// Size of the noise table's start-position range.
+const TABLE_BITS: u32 = 18;
+
+/// A standard-normal draw (Box–Muller).
+fn gaussian<R: Rng>(rng: &mut R) -> f64 {
+    let u1: f64 = 1.0 - rng.gen::<f64>();
+    let u2: f64 = rng.gen();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// SplitMix64: a fast, well-mixed hash of a 64-bit value.
+#[inline]
+pub fn mix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Which camera an image belongs to (part of the noise seed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CameraId {
+    Omni = 1,
+    Ptz = 2,
+}
+
+/// Noise table, drift and the seed.
+#[derive(Debug, Clone)]
+pub struct Sensor {
+    table: Vec<i8>,
+    seed: u64,
+    sigma: f64,
+    drift_amplitude: f64,
+    drift_period_s: f64,
+    drift_phase: f64,
+}
+
+impl Sensor {
+    /// `max_row_bytes`: the longest image row (3 × width) the sensor will expose.
+    pub fn new(im: &Imaging, seed: u64, max_row_bytes: usize) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_6521);
+        let n = if im.noise_sigma > 0.0 { (1usize << TABLE_BITS) + max_row_bytes } else { 0 };
+        let table = (0..n).map(|_| (gaussian(&mut rng) * im.noise_sigma).round().clamp(-127.0, 127.0) as i8).collect();
+        let drift_phase = (mix64(seed ^ 0xd41f7) >> 11) as f64 / (1u64 << 53) as f64 * std::f64::consts::TAU;
+        Self {
+            table,
+            seed,
+            sigma: im.noise_sigma,
+            drift_amplitude: im.drift_amplitude,
+            drift_period_s: im.drift_period_s,
+            drift_phase,
+        }
+    }
+
+    /// Global illumination gain at time `t_s` (1 ± drift amplitude, one slow sine).
+    pub fn gain(&self, t_s: f64) -> f64 {
+        1.0 + self.drift_amplitude * (std::f64::consts::TAU * t_s / self.drift_period_s + self.drift_phase).sin()
+    }
+
+    /// Applies gain and noise to `src` (rows of `row_bytes`) into `dst`.
+    pub fn expose(&self, src: &[u8], dst: &mut [u8], row_bytes: usize, t_s: f64, frame: u64, cam: CameraId) {
+        let g = self.gain(t_s);
+        let lut: [i16; 256] = std::array::from_fn(|v| (v as f64 * g).round().min(255.0) as i16);
+        if self.sigma <= 0.0 || self.table.is_empty() {
+            for (d, &s) in dst.iter_mut().zip(src) {
+                *d = lut[s as usize] as u8;
+            }
+            return;
+        }
+        let base = mix64(self.seed ^ mix64(frame ^ ((cam as u64) << 56)));
+        let mask = (1usize << TABLE_BITS) - 1;
+        for (row, (d, s)) in dst.chunks_mut(row_bytes).zip(src.chunks(row_bytes)).enumerate() {
+            let start = (mix64(base ^ row as u64) as usize) & mask;
+            let noise = &self.table[start..start + s.len()];
+            for ((d, &s), &n) in d.iter_mut().zip(s).zip(noise) {
+                *d = (lut[s as usize] + n as i16).clamp(0, 255) as u8;
+            }
+        }
+    }
+}
+
+/// Motion blur of a rotating camera: output pixel p is the mean of `src` at `maps[k]·p` (each a
+/// homography from a sub-exposure image to the rendered one — exact for a camera turning and
+/// zooming about its optical centre). Samples outside the image take the nearest edge pixel.
+pub fn motion_blur(src: &[u8], width: usize, height: usize, maps: &[Matrix3<f64>], dst: &mut [u8]) {
+    let k = maps.len().max(1) as u32;
+    let (wm, hm) = (width as f32 - 1.0, height as f32 - 1.0);
+    let cols: Vec<[f32; 9]> = maps
+        .iter()
+        .map(|m| [0, 1, 2, 3, 4, 5, 6, 7, 8].map(|i| m[(i / 3, i % 3)] as f32))
+        .collect();
+    for j in 0..height {
+        let yc = j as f32 + 0.5;
+        let row = &mut dst[3 * j * width..3 * (j + 1) * width];
+        let mut acc = vec![[0u32; 3]; width];
+        for h in &cols {
+            let (mut qx, mut qy, mut qz) = (h[0] * 0.5 + h[1] * yc + h[2], h[3] * 0.5 + h[4] * yc + h[5], h[6] * 0.5 + h[7] * yc + h[8]);
+            for a in acc.iter_mut() {
+                let inv = 1.0 / qz;
+                let x = (qx * inv).clamp(0.0, wm) as usize;
+                let y = (qy * inv).clamp(0.0, hm) as usize;
+                let p = 3 * (y * width + x);
+                a[0] += src[p] as u32;
+                a[1] += src[p + 1] as u32;
+                a[2] += src[p + 2] as u32;
+                qx += h[0];
+                qy += h[3];
+                qz += h[6];
+            }
+        }
+        for (o, a) in row.chunks_exact_mut(3).zip(&acc) {
+            for c in 0..3 {
+                o[c] = ((a[c] + k / 2) / k) as u8;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_has_the_asked_sigma_and_is_reproducible() {
+        let im = Imaging { noise_sigma: 4.0, drift_amplitude: 0.0, ..Imaging::default() };
+        let s = Sensor::new(&im, 9, 300);
+        let src = vec![100u8; 300 * 200];
+        let mut a = vec![0u8; src.len()];
+        let mut b = vec![0u8; src.len()];
+        s.expose(&src, &mut a, 300, 0.0, 3, CameraId::Omni);
+        s.expose(&src, &mut b, 300, 0.0, 3, CameraId::Omni);
+        assert_eq!(a, b);
+        let mean = a.iter().map(|&v| v as f64).sum::<f64>() / a.len() as f64;
+        let var = a.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / a.len() as f64;
+        assert!((mean - 100.0).abs() < 0.2 && (var.sqrt() - 4.0).abs() < 0.3, "{mean} {var}");
+        s.expose(&src, &mut b, 300, 0.0, 4, CameraId::Omni);
+        assert_ne!(a, b);
+    }
+
+    #[test]
+    fn blur_of_a_shift_averages_neighbours() {
+        let (w, h) = (8, 1);
+        let mut src = vec![0u8; 3 * w];
+        src[3 * 4..3 * 5].copy_from_slice(&[90, 90, 90]);
+        let shift = |dx: f64| Matrix3::new(1.0, 0.0, dx, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        let mut dst = vec![0u8; 3 * w];
+        motion_blur(&src, w, h, &[shift(-1.0), shift(0.0), shift(1.0)], &mut dst);
+        assert_eq!(&dst[9..18], &[30, 30, 30, 30, 30, 30, 30, 30, 30]);
+        assert_eq!(dst[6], 0);
+    }
+}
