@@ -1,0 +1,167 @@
+//! Scoring the omni loop on a simulated scenario (`hybridcam eval`, the omni part).
+//!
+//! Ground truth comes from the simulator, the system output from [`OmniPipeline`]. Tracking is
+//! scored with CLEAR MOT / ID metrics on the omni view; classification per ground-truth object
+//! that crossed the classification region (the class of the track that matched it most often);
+//! counting as objects that crossed the region vs objects the system classified.
+//!
+//! Rules (also in the README): the first `warmup_s` seconds are processed but not scored (the
+//! background model starts from a frame full of traffic, as on a real site at start-up); a
+//! ground-truth box less than 30 % visible or under 40 px² is *don't care*; an object *crossed*
+//! the region when it was seen inside it (|θ| ≤ half-angle) and is outside it (or gone) at the
+//! end of the run — objects still inside at the end cannot have been classified yet.
+
+use super::{frames_for, omni_config_for, LockstepError};
+use crate::class::ObjectClass;
+use crate::classify::knn::KnnModel;
+use crate::eval::confusion::ConfusionReport;
+use crate::eval::mot::MotSummary;
+use crate::eval::omni_score::{score_omni, GtObjectInfo, GtObservation, OmniFrame as ScoreFrame, OmniScoreConfig, SystemTrack};
+use crate::image::BgrImage;
+use crate::omni::pipeline::{OmniConfig, OmniEvent, OmniPipeline};
+use crate::sim::{Scenario, Simulator};
+use crate::track::tracker::TrackState;
+use serde::Serialize;
+use std::collections::{BTreeMap, HashMap};
+use std::time::Instant;
+
+/// Settings of an omni evaluation run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OmniEvalParams {
+    pub seconds: f64,
+    pub warmup_s: f64,
+    pub score: OmniScoreConfig,
+    /// Report coasting (predicted, unmatched) tracks as hypotheses too.
+    pub report_coasting: bool,
+}
+
+impl Default for OmniEvalParams {
+    fn default() -> Self {
+        Self { seconds: 60.0, warmup_s: 2.0, score: OmniScoreConfig::default(), report_coasting: true }
+    }
+}
+
+/// The omni part of `hybridcam eval --json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct OmniEvalReport {
+    pub frames: u64,
+    /// Ground-truth objects seen in the omni view after warm-up.
+    pub objects: u64,
+    pub classification: ConfusionReport,
+    pub tracking: MotSummary,
+    pub counting_truth: u64,
+    pub counting_counted: u64,
+    pub counting_accuracy: f64,
+    pub spurious_tracks: u64,
+    /// Mean wall time of the omni loop per frame (rendering excluded), ms.
+    pub omni_ms_per_frame: f64,
+    /// Per ground-truth object: id, true class, predicted class, track.
+    pub per_object: Vec<ObjectOutcome>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ObjectOutcome {
+    pub id: u64,
+    pub class: ObjectClass,
+    pub crossed_region: bool,
+    pub track: Option<u64>,
+    pub predicted: Option<ObjectClass>,
+}
+
+/// Runs the omni loop over `params.seconds` of `scenario` and scores it.
+pub fn evaluate_omni(
+    scenario: Scenario,
+    model: &KnnModel,
+    omni: Option<OmniConfig>,
+    params: &OmniEvalParams,
+    mut progress: impl FnMut(u64, u64),
+) -> Result<OmniEvalReport, LockstepError> {
+    params.score.validate()?;
+    let mut sim = Simulator::new(scenario)?;
+    let frames = frames_for(&sim, params.seconds)?;
+    let cfg = omni.unwrap_or_else(|| omni_config_for(&sim));
+    let region = cfg.region_half_deg;
+    let mut pipeline = OmniPipeline::new(cfg, model)?;
+    let (w, h) = (sim.scenario().omni.width as usize, sim.scenario().omni.height as usize);
+    let mut frame = BgrImage::new(w, h);
+    let warmup = (params.warmup_s * sim.fps()).round() as u64;
+
+    let mut score_frames: Vec<ScoreFrame> = Vec::new();
+    let mut objects: BTreeMap<u64, (ObjectClass, bool)> = BTreeMap::new(); // id → (class, seen inside)
+    let mut inside_at_end: HashMap<u64, bool> = HashMap::new();
+    let mut final_class: HashMap<u64, Option<ObjectClass>> = HashMap::new();
+    let mut busy = std::time::Duration::ZERO;
+    for i in 0..frames {
+        sim.render_omni(&mut frame);
+        let t0 = Instant::now();
+        let out = pipeline.process_bgr(&frame)?;
+        busy += t0.elapsed();
+        for e in &out.events {
+            if let OmniEvent::Classified { track_id, class, .. } = *e {
+                final_class.insert(track_id, class);
+            }
+        }
+        let truth = sim.truth();
+        if i >= warmup {
+            let mut gt = Vec::new();
+            for o in &truth.objects {
+                let Some(bbox) = o.omni_bbox else { continue };
+                let id = o.id as u64;
+                let inside = o.omni_theta_deg.is_some_and(|t| t.abs() <= region) && o.visible_fraction >= params.score.min_visible_fraction;
+                let entry = objects.entry(id).or_insert((o.class, false));
+                entry.1 |= inside;
+                inside_at_end.insert(id, inside);
+                gt.push(GtObservation { id, bbox, visible_fraction: o.visible_fraction });
+            }
+            // Objects that left the view this frame are no longer inside.
+            for (id, ins) in inside_at_end.iter_mut() {
+                if !gt.iter().any(|g| g.id == *id) {
+                    *ins = false;
+                }
+            }
+            let tracks = out
+                .tracks
+                .iter()
+                .filter(|t| t.state == TrackState::Confirmed || (params.report_coasting && t.state == TrackState::Coasting))
+                .map(|t| SystemTrack { id: t.id, bbox: t.bbox, class: None })
+                .collect();
+            score_frames.push(ScoreFrame { frame: i, gt, tracks });
+        }
+        sim.step();
+        progress(i + 1, frames);
+    }
+    for e in pipeline.finish() {
+        if let OmniEvent::Classified { track_id, class, .. } = e {
+            final_class.insert(track_id, class);
+        }
+    }
+    // A track's class is known only once it left the region; score every frame of the track
+    // with its final class, so tracks lost right after classification are credited too.
+    for f in &mut score_frames {
+        for t in &mut f.tracks {
+            t.class = final_class.get(&t.id).copied().flatten();
+        }
+    }
+    let infos: Vec<GtObjectInfo> = objects
+        .iter()
+        .map(|(&id, &(class, seen_inside))| GtObjectInfo { id, class, crossed_region: seen_inside && !inside_at_end.get(&id).copied().unwrap_or(false) })
+        .collect();
+    let score = score_omni(params.score, &infos, &score_frames)?;
+    let per_object = score
+        .objects
+        .iter()
+        .map(|o| ObjectOutcome { id: o.id, class: o.class, crossed_region: o.crossed_region, track: o.track, predicted: o.predicted })
+        .collect();
+    Ok(OmniEvalReport {
+        frames,
+        objects: infos.len() as u64,
+        classification: score.classification,
+        tracking: score.tracking,
+        counting_truth: score.counting.truth,
+        counting_counted: score.counting.objects_counted,
+        counting_accuracy: score.counting.accuracy,
+        spurious_tracks: score.counting.spurious_tracks,
+        omni_ms_per_frame: busy.as_secs_f64() * 1e3 / frames as f64,
+        per_object,
+    })
+}
