@@ -6,9 +6,11 @@
 //! 1. **Don't care.** All gt boxes (regular and don't-care) are matched to the hypotheses by the
 //!    gated Hungarian on `1 − IoU` (TrackEval's distractor pre-processing); a hypothesis matched to
 //!    a don't-care box is removed from the frame. Don't-care boxes are never misses.
-//! 2. **Continuity.** A regular gt matched to hypothesis `h` in the previous frame keeps `h` if `h`
-//!    is still present and the pair is still IoU-valid (so a slightly better-overlapping stranger
-//!    does not steal an established correspondence and fake two ID switches).
+//! 2. **Continuity.** A regular gt whose most recent match was hypothesis `h` keeps `h` if `h` is
+//!    present and the pair is IoU-valid (so a slightly better-overlapping stranger does not steal
+//!    an established correspondence and fake two ID switches). As in py-motmetrics 1.4, "most
+//!    recent" survives frames where the gt went unmatched; TrackEval only carries the previous
+//!    frame's pairs, which can count an extra switch after a gap.
 //! 3. **Hungarian** on the rest (most valid pairs first, then least total `1 − IoU`). A match whose
 //!    hypothesis id differs from the one this gt was last matched to (in any earlier frame) is an
 //!    **ID switch**.
@@ -145,9 +147,7 @@ pub struct MotAccumulator {
     gt_count: u64,
     hyp_count: u64,
     sum_iou: f64,
-    /// gt id → hypothesis id matched in the previous frame (continuity, step 2).
-    prev: HashMap<u64, u64>,
-    /// gt id → hypothesis id of its most recent match (ID switches).
+    /// gt id → hypothesis id of its most recent match (continuity and ID switches).
     last: HashMap<u64, u64>,
     gt_stats: HashMap<u64, GtTrackStats>,
     hyp_frames: HashMap<u64, u64>,
@@ -223,14 +223,14 @@ impl MotAccumulator {
             }
         }
 
-        // 2. Continuity with the previous frame's matches.
+        // 2. Continuity with each gt's most recent match.
         let mut gt_match: Vec<Option<usize>> = vec![None; g_n];
         let mut hyp_taken = vec![false; h_n];
         for (g, gb) in gt.iter().enumerate() {
             if gb.dont_care {
                 continue;
             }
-            let Some(&prev_h) = self.prev.get(&gb.id) else { continue };
+            let Some(&prev_h) = self.last.get(&gb.id) else { continue };
             if let Some(h) = (0..h_n).find(|&h| hyp_live[h] && !hyp_taken[h] && hyp[h].id == prev_h) {
                 if valid(&self.iou, g, h) {
                     gt_match[g] = Some(h);
@@ -255,7 +255,6 @@ impl MotAccumulator {
         }
 
         // 4. Book-keeping: matches, misses, false positives, ignored hypotheses.
-        self.prev.clear();
         self.last_matches.clear();
         for (g, gb) in gt.iter().enumerate() {
             if gb.dont_care {
@@ -268,7 +267,6 @@ impl MotAccumulator {
                 Some(h) => {
                     self.matches += 1;
                     self.sum_iou += self.iou[g * h_n + h];
-                    self.prev.insert(gb.id, hyp[h].id);
                     self.last.insert(gb.id, hyp[h].id);
                     self.last_matches.push((gb.id, hyp[h].id));
                     st.tracked += 1;
@@ -697,6 +695,14 @@ mod tests {
             (vec![a(0.0)], vec![bx(1, 5.0, 0.0), bx(2, 1.0, 0.0)]),
         ]);
         assert_eq!((s.id_switches, s.fp), (1, 2));
+        // The most recent match survives a gap: after a frame without hyp 1, hyp 1 is back
+        // (IoU 2/3) next to a better-fitting hyp 2 (IoU 9/11); gt A keeps hyp 1.
+        let s = run(&[
+            (vec![a(0.0)], vec![bx(1, 0.0, 0.0)]),
+            (vec![a(0.0)], vec![]),
+            (vec![a(0.0)], vec![bx(1, 2.0, 0.0), bx(2, 1.0, 0.0)]),
+        ]);
+        assert_eq!((s.id_switches, s.matches, s.fp, s.fn_), (0, 2, 1, 1));
     }
 
     #[test]

@@ -291,3 +291,127 @@ pub fn score_omni(cfg: OmniScoreConfig, objects: &[GtObjectInfo], frames: &[Omni
     }
     Ok(s.finish())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ObjectClass::*;
+
+    fn rect(k: u64) -> Rect {
+        Rect::new(100.0 * k as f64, 0.0, 20.0, 20.0)
+    }
+
+    fn obs(id: u64, visible_fraction: f64) -> GtObservation {
+        GtObservation { id, bbox: rect(id), visible_fraction }
+    }
+
+    fn trk(id: u64, on: u64, class: Option<ObjectClass>) -> SystemTrack {
+        SystemTrack { id, bbox: rect(on), class }
+    }
+
+    /// Objects 1 car, 2 van, 3 pedestrian crossed the region; 4 motorcycle and 5 car did not;
+    /// 5 is only 10 % visible (don't care). Six frames:
+    /// - object 1 tracked by 10 throughout, classified car from frame 5;
+    /// - object 2 tracked by 11 (frames 1-2, classified car) then by 12 (3-6, classified van);
+    /// - object 3 never tracked; object 4 tracked by 14, never classified; 15 sits on object 5;
+    /// - track 13 is clutter far away, classified pedestrian.
+    fn scenario() -> (Vec<GtObjectInfo>, Vec<OmniFrame>) {
+        let objects = vec![
+            GtObjectInfo { id: 1, class: Car, crossed_region: true },
+            GtObjectInfo { id: 2, class: Van, crossed_region: true },
+            GtObjectInfo { id: 3, class: Pedestrian, crossed_region: true },
+            GtObjectInfo { id: 4, class: Motorcycle, crossed_region: false },
+            GtObjectInfo { id: 5, class: Car, crossed_region: false },
+        ];
+        let frames = (1..=6)
+            .map(|f| {
+                let mut tracks = vec![trk(10, 1, (f >= 5).then_some(Car))];
+                tracks.push(if f <= 2 { trk(11, 2, Some(Car)) } else { trk(12, 2, (f == 6).then_some(Van)) });
+                tracks.push(SystemTrack { id: 13, bbox: Rect::new(900.0, 900.0, 20.0, 20.0), class: Some(Pedestrian) });
+                tracks.push(trk(14, 4, None));
+                tracks.push(trk(15, 5, None));
+                OmniFrame { frame: f, gt: vec![obs(1, 1.0), obs(2, 0.8), obs(3, 1.0), obs(4, 0.5), obs(5, 0.1)], tracks }
+            })
+            .collect();
+        (objects, frames)
+    }
+
+    #[test]
+    fn synthetic_run_by_hand() {
+        let (objects, frames) = scenario();
+        let s = score_omni(OmniScoreConfig::default(), &objects, &frames).unwrap();
+        // Tracking: 24 regular gt boxes (object 5 is don't care), 18 matched, 6 missed
+        // (object 3), 6 FPs (track 13; track 15 is ignored), 1 switch (object 2: 11 → 12).
+        let t = &s.tracking;
+        assert_eq!((t.gt_count, t.matches, t.fn_, t.fp, t.id_switches, t.ignored), (24, 18, 6, 6, 1, 6));
+        assert!((t.mota - 11.0 / 24.0).abs() < 1e-12);
+        // Classification over objects 1-3: car right, van right (track 12 has 4 frames against
+        // 11's 2), pedestrian unclassified.
+        assert_eq!(s.confusion.count(Car, Car), 1);
+        assert_eq!(s.confusion.count(Van, Van), 1);
+        assert_eq!(s.confusion.unclassified, [0, 0, 0, 1]);
+        assert!((s.classification.accuracy - 2.0 / 3.0).abs() < 1e-12);
+        assert_eq!(s.classification.accuracy_classified, 1.0);
+        let o2 = s.objects.iter().find(|o| o.id == 2).unwrap();
+        assert_eq!((o2.track, o2.matched_frames, o2.predicted), (Some(12), 4, Some(Van)));
+        let o4 = s.objects.iter().find(|o| o.id == 4).unwrap();
+        assert_eq!((o4.track, o4.predicted), (Some(14), None));
+        // Counting: truth 3; tracks 10, 11, 12 count (11 and 12 both on object 2), 13 is spurious.
+        let c = s.counting;
+        assert_eq!((c.truth, c.counted, c.objects_counted, c.classified_tracks, c.spurious_tracks), (3, 3, 2, 4, 1));
+        assert!((c.accuracy - 1.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn dont_care_thresholds_are_parameters() {
+        let (objects, frames) = scenario();
+        // With no visibility threshold object 5 is scored and track 15 tracks it.
+        let cfg = OmniScoreConfig { min_visible_fraction: 0.0, min_area_px: 0.0 };
+        let s = score_omni(cfg, &objects, &frames).unwrap();
+        assert_eq!((s.tracking.gt_count, s.tracking.matches, s.tracking.ignored), (30, 24, 0));
+        // Boxes of 400 px² are "tiny" under a 500 px² threshold: everything is don't care.
+        let cfg = OmniScoreConfig { min_visible_fraction: 0.0, min_area_px: 500.0 };
+        let s = score_omni(cfg, &objects, &frames).unwrap();
+        assert_eq!((s.tracking.gt_count, s.tracking.fp), (0, 6));
+        let scorer = OmniScorer::new(OmniScoreConfig::default(), &objects).unwrap();
+        assert!(scorer.is_dont_care(&obs(1, 0.29)) && !scorer.is_dont_care(&obs(1, 0.3)));
+    }
+
+    #[test]
+    fn perfect_system_scores_perfectly() {
+        let objects: Vec<_> = ObjectClass::ALL
+            .iter()
+            .enumerate()
+            .map(|(i, &class)| GtObjectInfo { id: i as u64 + 1, class, crossed_region: true })
+            .collect();
+        let frames: Vec<_> = (1..=5)
+            .map(|f| OmniFrame {
+                frame: f,
+                gt: objects.iter().map(|o| obs(o.id, 1.0)).collect(),
+                tracks: objects.iter().map(|o| trk(o.id + 100, o.id, (f == 5).then_some(o.class))).collect(),
+            })
+            .collect();
+        let s = score_omni(OmniScoreConfig::default(), &objects, &frames).unwrap();
+        assert_eq!((s.tracking.mota, s.tracking.idf1), (1.0, 1.0));
+        assert_eq!(s.classification.accuracy, 1.0);
+        assert_eq!((s.counting.truth, s.counting.counted, s.counting.accuracy), (4, 4, 1.0));
+        let v = serde_json::to_value(&s).unwrap();
+        assert_eq!(v["classification"]["confusion"][3], serde_json::json!([0, 0, 0, 1]));
+    }
+
+    #[test]
+    fn bad_inputs_are_named_errors() {
+        let objects = [GtObjectInfo { id: 1, class: Car, crossed_region: true }];
+        let mut s = OmniScorer::new(OmniScoreConfig::default(), &objects).unwrap();
+        let e = s.add_frame(&OmniFrame { frame: 7, gt: vec![obs(2, 1.0)], tracks: vec![] }).unwrap_err();
+        assert_eq!(e.to_string(), "frame 7: ground-truth object 2 is not in the object list");
+        let e = s
+            .add_frame(&OmniFrame { frame: 8, gt: vec![], tracks: vec![trk(3, 1, None), trk(3, 1, None)] })
+            .unwrap_err();
+        assert_eq!(e.to_string(), "frame 8: hypothesis id 3 appears more than once");
+        let dup = [objects[0], objects[0]];
+        assert!(matches!(OmniScorer::new(OmniScoreConfig::default(), &dup), Err(EvalError::DuplicateObject { id: 1 })));
+        let bad = OmniScoreConfig { min_visible_fraction: 1.5, ..Default::default() };
+        assert!(OmniScorer::new(bad, &objects).unwrap_err().to_string().contains("min_visible_fraction"));
+    }
+}
