@@ -1,0 +1,268 @@
+//! PTZ-side appearance features (DESIGN §3): enlarge the object's box to the classifier's aspect
+//! ratio, crop, resize to the detection window, and compute OpenCV's HOG descriptor.
+//!
+//! Windows (W x H): 120x120 for pedestrian/motorcycle (1764 features) and 300x120 for car/van
+//! (4788 features); block 30x30, block stride 15x15, cell 15x15, 9 unsigned orientation bins,
+//! L2-Hys block normalisation (OpenCV's defaults otherwise).
+//!
+//! Where the enlarged box runs past the image border the missing pixels are replicated from the
+//! border rather than the box shifted inwards: shifting would move the object off the window's
+//! centre (the SVM is trained on centred objects), and zero padding would add a strong straight
+//! edge that HOG would see as part of the object.
+
+use super::ClassifyError;
+use crate::geom::Rect;
+use crate::image::GrayImage;
+use opencv::core::{self, Mat, Size, Vector};
+use opencv::objdetect::{HOGDescriptor, HOGDescriptor_HistogramNormType};
+use opencv::prelude::*;
+use opencv::boxed_ref::BoxedRef;
+use opencv::{imgproc, Error as CvError};
+use serde::{Deserialize, Serialize};
+
+/// Which detection window (and so which HOG+SVM) a crop is made for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HogWindow {
+    /// 120x120 (H:W = 1:1): pedestrian vs motorcycle.
+    Square120,
+    /// 300x120 W x H (H:W = 1:2.5): car vs van.
+    Wide300x120,
+}
+
+/// Block, stride and cell side (pixels) and orientation bins, as the paper.
+const BLOCK: i32 = 30;
+const STRIDE: i32 = 15;
+const CELL: i32 = 15;
+const BINS: i32 = 9;
+
+impl HogWindow {
+    /// (width, height) in pixels.
+    pub fn size(self) -> (usize, usize) {
+        match self {
+            HogWindow::Square120 => (120, 120),
+            HogWindow::Wide300x120 => (300, 120),
+        }
+    }
+    /// Width / height of the window (1 or 2.5): the aspect the box is enlarged to.
+    pub fn aspect_w_over_h(self) -> f64 {
+        let (w, h) = self.size();
+        w as f64 / h as f64
+    }
+    /// Descriptor length: blocks across × blocks down × cells per block × bins.
+    pub fn feature_len(self) -> usize {
+        let (w, h) = self.size();
+        let blocks = |side: usize| (side - BLOCK as usize) / STRIDE as usize + 1;
+        let cells_per_block = (BLOCK / CELL).pow(2) as usize;
+        blocks(w) * blocks(h) * cells_per_block * BINS as usize
+    }
+}
+
+fn cv(context: &'static str) -> impl FnOnce(CvError) -> ClassifyError {
+    move |source| ClassifyError::OpenCv { context, source }
+}
+
+/// The box enlarged about its centre to width/height = `aspect`, in whole pixels (may extend
+/// past the image). The larger side is kept, the other grown; never shrunk.
+pub fn enlarge_to_aspect(bbox: Rect, aspect: f64) -> core::Rect {
+    let (w, h) = (bbox.w.max(1.0), bbox.h.max(1.0));
+    let (w2, h2) = if w / h < aspect { (h * aspect, h) } else { (w, w / aspect) };
+    let (wi, hi) = (w2.round().max(1.0), h2.round().max(1.0));
+    let c = bbox.center();
+    let x0 = (c.x - wi / 2.0).round();
+    let y0 = (c.y - hi / 2.0).round();
+    core::Rect::new(x0 as i32, y0 as i32, wi as i32, hi as i32)
+}
+
+/// Crops `window`'s view of `bbox` from an 8-bit single-channel `frame`: enlarge to the window's
+/// aspect, replicate the border where the box leaves the image, resize (area interpolation when
+/// shrinking, bilinear when enlarging). Errors when the box does not overlap the frame.
+pub fn crop_window_mat(frame: &impl MatTraitConst, bbox: Rect, window: HogWindow) -> Result<Mat, ClassifyError> {
+    if frame.typ() != core::CV_8UC1 {
+        return Err(ClassifyError::Input(format!("HOG crop needs an 8-bit grey frame, got OpenCV type {}", frame.typ())));
+    }
+    if !(bbox.x.is_finite() && bbox.y.is_finite() && bbox.w.is_finite() && bbox.h.is_finite()) {
+        return Err(ClassifyError::Input(format!("box {bbox:?} is not finite")));
+    }
+    let r = enlarge_to_aspect(bbox, window.aspect_w_over_h());
+    let (fw, fh) = (frame.cols(), frame.rows());
+    let (x0, y0) = (r.x.max(0), r.y.max(0));
+    let (x1, y1) = ((r.x + r.width).min(fw), (r.y + r.height).min(fh));
+    if x1 <= x0 || y1 <= y0 {
+        return Err(ClassifyError::Input(format!("box {bbox:?} lies outside the {fw}x{fh} frame")));
+    }
+    let roi = Mat::roi(frame, core::Rect::new(x0, y0, x1 - x0, y1 - y0)).map_err(cv("crop roi"))?;
+    let (top, left) = (y0 - r.y, x0 - r.x);
+    let (bottom, right) = (r.y + r.height - y1, r.x + r.width - x1);
+    if top | left | bottom | right == 0 {
+        return resize_to(&roi, window);
+    }
+    let mut padded = Mat::default();
+    core::copy_make_border(&roi, &mut padded, top, bottom, left, right, core::BORDER_REPLICATE, core::Scalar::all(0.0))
+        .map_err(cv("crop padding"))?;
+    resize_to(&padded, window)
+}
+
+/// Area interpolation when shrinking (no aliasing), bilinear when enlarging.
+fn resize_to(src: &(impl MatTraitConst + core::ToInputArray), window: HogWindow) -> Result<Mat, ClassifyError> {
+    let (ww, wh) = window.size();
+    let interp = if src.cols() as usize >= ww { imgproc::INTER_AREA } else { imgproc::INTER_LINEAR };
+    let mut out = Mat::default();
+    imgproc::resize(src, &mut out, Size::new(ww as i32, wh as i32), 0.0, 0.0, interp).map_err(cv("crop resize"))?;
+    Ok(out)
+}
+
+/// A borrowed OpenCV view of a [`GrayImage`] (no copy).
+pub fn gray_mat(img: &GrayImage) -> Result<BoxedRef<'_, Mat>, ClassifyError> {
+    if img.width == 0 || img.height == 0 || img.data.len() != img.width * img.height {
+        return Err(ClassifyError::Input(format!("grey image {}x{} with {} bytes", img.width, img.height, img.data.len())));
+    }
+    Mat::new_rows_cols_with_data(img.height as i32, img.width as i32, &img.data).map_err(cv("wrapping a grey image"))
+}
+
+/// A [`GrayImage`] copy of an 8-bit single-channel `Mat`.
+pub fn gray_from_mat(m: &Mat) -> Result<GrayImage, ClassifyError> {
+    if m.typ() != core::CV_8UC1 {
+        return Err(ClassifyError::Input(format!("expected an 8-bit grey Mat, got OpenCV type {}", m.typ())));
+    }
+    let cont;
+    let m = if m.is_continuous() {
+        m
+    } else {
+        cont = m.try_clone().map_err(cv("copying a Mat"))?;
+        &cont
+    };
+    let data = m.data_bytes().map_err(cv("reading Mat bytes"))?.to_vec();
+    Ok(GrayImage { width: m.cols() as usize, height: m.rows() as usize, data })
+}
+
+/// OpenCV's HOG for one window type, with reusable buffers (one per thread: not `Sync`).
+pub struct HogExtractor {
+    window: HogWindow,
+    hog: HOGDescriptor,
+    out: Vector<f32>,
+}
+
+impl HogExtractor {
+    pub fn new(window: HogWindow) -> Result<Self, ClassifyError> {
+        let (w, h) = window.size();
+        let hog = HOGDescriptor::new(
+            Size::new(w as i32, h as i32),
+            Size::new(BLOCK, BLOCK),
+            Size::new(STRIDE, STRIDE),
+            Size::new(CELL, CELL),
+            BINS,
+            1,    // derivative aperture
+            -1.0, // Gaussian block weighting: OpenCV default sigma
+            HOGDescriptor_HistogramNormType::L2Hys,
+            0.2,   // L2-Hys clip
+            false, // gamma correction
+            64,    // detection pyramid levels (unused here)
+            false, // unsigned gradients, as Dalal & Triggs
+        )
+        .map_err(cv("creating the HOG descriptor"))?;
+        let len = hog.get_descriptor_size().map_err(cv("HOG descriptor size"))?;
+        if len != window.feature_len() {
+            return Err(ClassifyError::FeatureLength {
+                path: "<OpenCV HOGDescriptor>".into(),
+                what: format!("{window:?} descriptor"),
+                expected: window.feature_len(),
+                found: len,
+            });
+        }
+        Ok(Self { window, hog, out: Vector::new() })
+    }
+
+    pub fn window(&self) -> HogWindow {
+        self.window
+    }
+
+    /// HOG of an image already of the window's size (8-bit grey).
+    pub fn compute_window(&mut self, win: &Mat) -> Result<Vec<f32>, ClassifyError> {
+        let (w, h) = self.window.size();
+        if win.cols() as usize != w || win.rows() as usize != h {
+            return Err(ClassifyError::Input(format!(
+                "HOG window is {w}x{h}, image is {}x{}",
+                win.cols(),
+                win.rows()
+            )));
+        }
+        self.hog
+            .compute(win, &mut self.out, Size::default(), Size::default(), &Vector::new())
+            .map_err(cv("computing HOG"))?;
+        let v = self.out.to_vec();
+        if v.len() != self.window.feature_len() {
+            return Err(ClassifyError::Input(format!("HOG gave {} values, expected {}", v.len(), self.window.feature_len())));
+        }
+        Ok(v)
+    }
+
+    /// Crop ([`crop_window_mat`]) then HOG: the descriptor of `bbox` in `frame`.
+    pub fn extract_mat(&mut self, frame: &impl MatTraitConst, bbox: Rect) -> Result<Vec<f32>, ClassifyError> {
+        let win = crop_window_mat(frame, bbox, self.window)?;
+        self.compute_window(&win)
+    }
+
+    /// As [`HogExtractor::extract_mat`] on a [`GrayImage`] frame.
+    pub fn extract(&mut self, frame: &GrayImage, bbox: Rect) -> Result<Vec<f32>, ClassifyError> {
+        let m = gray_mat(frame)?;
+        self.extract_mat(&m, bbox)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn descriptor_lengths_are_the_papers() {
+        assert_eq!(HogWindow::Square120.feature_len(), 1764);
+        assert_eq!(HogWindow::Wide300x120.feature_len(), 4788);
+        for w in [HogWindow::Square120, HogWindow::Wide300x120] {
+            let mut h = HogExtractor::new(w).unwrap();
+            let img = GrayImage { width: 400, height: 300, data: (0..120_000).map(|i| (i % 251) as u8).collect() };
+            let f = h.extract(&img, Rect::new(100.0, 100.0, 60.0, 40.0)).unwrap();
+            assert_eq!(f.len(), w.feature_len());
+            assert!(f.iter().all(|v| v.is_finite() && *v >= 0.0));
+        }
+    }
+
+    #[test]
+    fn enlarge_keeps_the_centre_and_reaches_the_aspect() {
+        // A 20 wide x 50 high pedestrian box → 50x50; a 100x60 car box → 150x60.
+        let r = enlarge_to_aspect(Rect::new(10.0, 10.0, 20.0, 50.0), 1.0);
+        assert_eq!((r.x, r.y, r.width, r.height), (-5, 10, 50, 50));
+        let r = enlarge_to_aspect(Rect::new(0.0, 0.0, 100.0, 60.0), 2.5);
+        assert_eq!((r.x, r.y, r.width, r.height), (-25, 0, 150, 60));
+        // Already wider than 2.5: height grows.
+        let r = enlarge_to_aspect(Rect::new(0.0, 0.0, 300.0, 60.0), 2.5);
+        assert_eq!((r.x, r.y, r.width, r.height), (0, -30, 300, 120));
+    }
+
+    #[test]
+    fn crop_replicates_the_border_and_resizes() {
+        // Left half 0, right half 200; a box at the left edge pads with the edge column (0).
+        let mut img = GrayImage::new(100, 60);
+        for y in 0..60 {
+            for x in 50..100 {
+                img.set(x, y, 200);
+            }
+        }
+        let m = gray_mat(&img).unwrap();
+        let win = crop_window_mat(&m, Rect::new(0.0, 10.0, 20.0, 40.0), HogWindow::Square120).unwrap();
+        let g = gray_from_mat(&win).unwrap();
+        assert_eq!((g.width, g.height), (120, 120));
+        assert!(g.data.iter().all(|&v| v == 0), "the whole 40x40 view is the dark half or its replica");
+        // A box straddling the middle: left columns dark, right columns bright.
+        let win = crop_window_mat(&m, Rect::new(40.0, 10.0, 20.0, 40.0), HogWindow::Square120).unwrap();
+        let g = gray_from_mat(&win).unwrap();
+        assert_eq!((g.get(2, 60), g.get(117, 60)), (0, 200));
+        // Outside the frame, a colour frame, a non-finite box: errors, no panic.
+        assert!(crop_window_mat(&m, Rect::new(500.0, 10.0, 20.0, 40.0), HogWindow::Square120).is_err());
+        assert!(crop_window_mat(&m, Rect::new(f64::NAN, 10.0, 20.0, 40.0), HogWindow::Square120).is_err());
+        let colour = Mat::new_rows_cols_with_default(10, 10, core::CV_8UC3, core::Scalar::all(0.0)).unwrap();
+        assert!(crop_window_mat(&colour, Rect::new(0.0, 0.0, 5.0, 5.0), HogWindow::Square120).is_err());
+        let mut h = HogExtractor::new(HogWindow::Wide300x120).unwrap();
+        assert!(h.compute_window(&win).unwrap_err().to_string().contains("300x120"));
+    }
+}

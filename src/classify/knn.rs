@@ -19,7 +19,7 @@ use super::features::HwMode;
 use super::ClassifyError;
 use crate::class::ObjectClass;
 use linfa_nn::distance::L2Dist;
-use linfa_nn::{KdTree, LinearSearch, NearestNeighbour, NearestNeighbourIndex};
+use linfa_nn::{KdTree, NearestNeighbour, NearestNeighbourIndex};
 use ndarray::{Array2, ArrayView1};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -189,16 +189,37 @@ impl KnnModel {
     }
 
     /// Class and votes (indexed by [`ObjectClass::index`]) of raw features `[area, elong, hw]`.
-    /// Linear search per call (no index to build); for many queries use [`KnnModel::index`].
+    ///
+    /// A brute-force scan over the (normalised) samples: no index to build or borrow, so the
+    /// model can live in any struct. With 3 features and a few hundred samples this is as fast
+    /// as the k-d tree of [`KnnModel::index`] (see `benches/classify.rs`); both give the same
+    /// answer except when two samples are at exactly the same distance.
     pub fn predict(&self, features: [f64; KNN_FEATURES]) -> (ObjectClass, [u32; 4]) {
-        match LinearSearch.from_batch(&self.points, L2Dist) {
-            Ok(index) => self.vote(index.as_ref(), features),
-            // Unreachable: the batch always has 3 columns; answer the majority class anyway.
-            Err(_) => self.majority(),
-        }
+        let q = self.norm.apply(features);
+        let nearest = self.scan(&q, self.k, None);
+        self.vote(nearest.iter().map(|&(_, i)| i))
     }
 
-    /// A k-d tree over the samples for repeated queries (the omni loop's per-blob calls).
+    /// The `k` nearest samples to normalised `q` as (squared distance, index), nearest first,
+    /// ties in distance by index; `skip` leaves one sample out (leave-one-out).
+    fn scan(&self, q: &[f64; KNN_FEATURES], k: usize, skip: Option<usize>) -> Vec<(f64, usize)> {
+        let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
+        for (i, row) in self.points.rows().into_iter().enumerate() {
+            if Some(i) == skip {
+                continue;
+            }
+            let d: f64 = row.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+            if best.len() == k && best.last().is_some_and(|&(w, _)| d >= w) {
+                continue;
+            }
+            let pos = best.partition_point(|&(w, _)| w <= d);
+            best.insert(pos, (d, i));
+            best.truncate(k);
+        }
+        best
+    }
+
+    /// A k-d tree (linfa-nn) over the samples for repeated queries; borrows the model.
     pub fn index(&self) -> Result<KnnIndex<'_>, ClassifyError> {
         let tree = KdTree
             .from_batch(&self.points, L2Dist)
@@ -206,33 +227,30 @@ impl KnnModel {
         Ok(KnnIndex { model: self, tree })
     }
 
-    fn vote(&self, index: &dyn NearestNeighbourIndex<f64>, raw: [f64; 3]) -> (ObjectClass, [u32; 4]) {
-        let q = self.norm.apply(raw);
-        let Ok(nn) = index.k_nearest(ArrayView1::from(&q[..]), self.k) else {
-            return self.majority();
-        };
+    /// Majority vote over neighbour indices given nearest first; a tie goes to the class of the
+    /// nearest neighbour among the tied classes.
+    fn vote(&self, nearest_first: impl Iterator<Item = usize> + Clone) -> (ObjectClass, [u32; 4]) {
         let mut votes = [0u32; 4];
-        for &(_, i) in &nn {
+        for i in nearest_first.clone() {
             votes[self.samples[i].class.index()] += 1;
         }
         let best = votes.iter().copied().max().unwrap_or(0);
-        // Neighbours come nearest first: the first one of a tied class breaks the tie.
-        let class = nn
-            .iter()
-            .map(|&(_, i)| self.samples[i].class)
+        let class = nearest_first
+            .map(|i| self.samples[i].class)
             .find(|c| votes[c.index()] == best)
-            .unwrap_or(self.samples[0].class);
+            .unwrap_or_else(|| self.majority_class());
         (class, votes)
     }
 
-    /// Fallback answer: the most frequent training class (ties → table order), zero votes.
-    fn majority(&self) -> (ObjectClass, [u32; 4]) {
+    /// Fallback answer when a search fails: the most frequent training class (ties → table
+    /// order).
+    fn majority_class(&self) -> ObjectClass {
         let mut count = [0usize; 4];
         for s in &self.samples {
             count[s.class.index()] += 1;
         }
         let best = (0..4).max_by_key(|&i| (count[i], std::cmp::Reverse(i))).unwrap_or(0);
-        (ObjectClass::from_index(best).unwrap_or(ObjectClass::Car), [0; 4])
+        ObjectClass::from_index(best).unwrap_or(ObjectClass::Car)
     }
 
     /// Writes the model file (pretty JSON).
@@ -300,22 +318,20 @@ impl KnnModel {
         Ok(Self::assemble(file.k, file.hw_mode, file.normalisation, samples))
     }
 
-    /// Leave-one-out accuracy on the training set (the measurement that picks [`AreaScale`]):
-    /// each sample is classified by the others with this model's k and normalisation.
+    /// Leave-one-out accuracy on the training set: each sample is classified by the others
+    /// with this model's k and normalisation (the normalisation itself is not refitted, a
+    /// negligible optimism for hundreds of samples). 0 for a one-sample model.
     pub fn leave_one_out_accuracy(&self) -> f64 {
-        let Ok(index) = LinearSearch.from_batch(&self.points, L2Dist) else { return 0.0 };
-        let mut correct = 0usize;
-        for (i, s) in self.samples.iter().enumerate() {
-            let Ok(nn) = index.k_nearest(self.points.row(i), self.k + 1) else { continue };
-            let mut votes = [0u32; 4];
-            let others: Vec<usize> = nn.iter().map(|&(_, j)| j).filter(|&j| j != i).take(self.k).collect();
-            for &j in &others {
-                votes[self.samples[j].class.index()] += 1;
-            }
-            let best = votes.iter().copied().max().unwrap_or(0);
-            let pred = others.iter().map(|&j| self.samples[j].class).find(|c| votes[c.index()] == best);
-            correct += usize::from(pred == Some(s.class));
+        if self.samples.len() < 2 {
+            return 0.0;
         }
+        let correct = (0..self.samples.len())
+            .filter(|&i| {
+                let q: [f64; KNN_FEATURES] = std::array::from_fn(|j| self.points[(i, j)]);
+                let nn = self.scan(&q, self.k, Some(i));
+                self.vote(nn.iter().map(|&(_, j)| j)).0 == self.samples[i].class
+            })
+            .count();
         correct as f64 / self.samples.len() as f64
     }
 }
@@ -329,7 +345,12 @@ pub struct KnnIndex<'a> {
 impl KnnIndex<'_> {
     /// As [`KnnModel::predict`].
     pub fn predict(&self, features: [f64; KNN_FEATURES]) -> (ObjectClass, [u32; 4]) {
-        self.model.vote(self.tree.as_ref(), features)
+        let q = self.model.norm.apply(features);
+        match self.tree.k_nearest(ArrayView1::from(&q[..]), self.model.k) {
+            Ok(nn) => self.model.vote(nn.iter().map(|&(_, i)| i)),
+            // Only on a dimension mismatch, which `apply` rules out: fall back to the scan.
+            Err(_) => self.model.predict(features),
+        }
     }
 }
 
@@ -377,6 +398,56 @@ mod tests {
         // A three-way tie with k = 3: the single nearest wins.
         let set3 = [s(0.0, 0.0, 0.0, Car), s(5.0, 0.0, 0.0, Motorcycle), s(9.0, 0.0, 0.0, Pedestrian)];
         assert_eq!(lin(&set3, 3).predict([6.0, 0.0, 0.0]).0, Motorcycle);
+    }
+
+    #[test]
+    fn five_way_tie_cases_with_k5() {
+        // 2 cars, 2 vans, 1 pedestrian among the 5 nearest; the single nearest is the
+        // pedestrian, so the tie between car and van goes to the nearer of those two classes.
+        let set = [
+            s(0.0, 0.0, 0.0, Pedestrian),
+            s(1.0, 0.0, 0.0, Van),
+            s(-2.0, 0.0, 0.0, Car),
+            s(3.0, 0.0, 0.0, Car),
+            s(-4.0, 0.0, 0.0, Van),
+            s(50.0, 0.0, 0.0, Motorcycle),
+        ];
+        let m = lin(&set, 5);
+        let q = [0.1, 0.0, 0.0]; // order: ped 0.1, van 0.9, car 2.1, car 2.9, van 4.1
+        assert_eq!(m.predict(q), (Van, [2, 2, 0, 1]));
+        assert_eq!(m.index().unwrap().predict(q), (Van, [2, 2, 0, 1]));
+        // Move the query so the nearer car comes before the nearer van.
+        let q = [-0.8, 0.0, 0.0]; // ped 0.8, van 1.8, car 1.2, van 3.2, car 3.8
+        assert_eq!(m.predict(q), (Car, [2, 2, 0, 1]));
+        assert_eq!(m.index().unwrap().predict(q), (Car, [2, 2, 0, 1]));
+        // No tie: 3 of 5 win even when the nearest is another class.
+        let set = [
+            s(0.0, 0.0, 0.0, Van),
+            s(1.0, 0.0, 0.0, Car),
+            s(1.1, 0.0, 0.0, Car),
+            s(1.2, 0.0, 0.0, Car),
+            s(1.3, 0.0, 0.0, Van),
+        ];
+        assert_eq!(lin(&set, 5).predict([0.0, 0.0, 0.0]), (Car, [2, 3, 0, 0]));
+    }
+
+    #[test]
+    fn kd_tree_and_scan_agree_on_random_data() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let set: Vec<_> = (0..300)
+            .map(|i| {
+                let c = ObjectClass::ALL[i % 4];
+                let base = [2000.0, 900.0, 150.0, 80.0][i % 4];
+                s(base * rng.gen_range(0.5..2.0), rng.gen_range(0.0..1.0), rng.gen_range(0.2..3.0), c)
+            })
+            .collect();
+        let m = KnnModel::train(&set, 5, HwMode::Radial).unwrap();
+        let ix = m.index().unwrap();
+        for _ in 0..500 {
+            let q = [rng.gen_range(40.0..4000.0), rng.gen_range(0.0..1.0), rng.gen_range(0.2..3.0)];
+            assert_eq!(m.predict(q), ix.predict(q), "{q:?}");
+        }
     }
 
     #[test]

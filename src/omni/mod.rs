@@ -3,3 +3,4 @@
 pub mod abl;
 pub mod blobs;
 pub mod mask_score;
+pub mod region;
