@@ -24,6 +24,7 @@ pub mod driver;
 pub mod eval;
 pub mod geom;
 pub mod image;
+pub mod lockstep;
 pub mod mapping;
 pub mod omni;
 pub mod settings;

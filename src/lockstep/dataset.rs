@@ -14,7 +14,8 @@ use crate::image::{BgrImage, GrayImage};
 use crate::omni::abl::Abl;
 use crate::omni::blobs::BlobExtractor;
 use crate::omni::pipeline::OmniConfig;
-use crate::sim::{Scenario, Simulator};
+use crate::sim::scenario::Scenario;
+use crate::sim::Simulator;
 use serde::Serialize;
 
 /// What counts as a clean sample.

@@ -196,7 +196,7 @@ impl<'m> OmniPipeline<'m> {
         cfg.validate()?;
         Ok(Self {
             cfg,
-            region: RegionConfig { half_width_deg: cfg.region_half_deg },
+            region: RegionConfig { half_angle_deg: cfg.region_half_deg, ..RegionConfig::default() },
             model,
             index: model.index()?,
             abl: Abl::new(cfg.abl)?,
@@ -248,7 +248,7 @@ impl<'m> OmniPipeline<'m> {
         let frame = self.frames.saturating_sub(1);
         let mut events = Vec::new();
         for slot in &mut self.votes {
-            if let Some(RegionTransition::Left { class, votes }) = slot.vote.finish() {
+            if let Some((class, votes)) = slot.vote.finish().and_then(decision) {
                 events.push(OmniEvent::Classified { track_id: slot.id, frame, class, votes });
             }
         }
@@ -336,7 +336,7 @@ impl<'m> OmniPipeline<'m> {
         }
         for r in &self.update.tracks {
             let theta = azimuth_deg(r.position, self.cfg.center, self.cfg.road_normal_deg);
-            let in_region = self.region.contains(theta);
+            let mut in_region = self.region.contains(theta, false);
             let blob = r.detection.and_then(|d| self.detections.get(d)).map(|d| d.payload);
             let mut track = OmniTrack {
                 id: r.id,
@@ -367,8 +367,11 @@ impl<'m> OmniPipeline<'m> {
                 };
                 let slot = &mut self.votes[pos];
                 slot.seen = true;
-                match slot.vote.update(&self.region, theta, track.frame_class) {
-                    Some(RegionTransition::Entered) => self.out.events.push(OmniEvent::EnteredRegion {
+                let transition = slot.vote.update(&self.region, theta, track.frame_class);
+                in_region = slot.vote.inside();
+                track.in_region = in_region;
+                match transition {
+                    Some(RegionTransition::EnteredRegion) => self.out.events.push(OmniEvent::EnteredRegion {
                         track_id: r.id,
                         frame,
                         theta_deg: theta,
@@ -376,8 +379,10 @@ impl<'m> OmniPipeline<'m> {
                         centroid: r.position,
                         velocity: r.velocity,
                     }),
-                    Some(RegionTransition::Left { class, votes }) => {
-                        self.out.events.push(OmniEvent::Classified { track_id: r.id, frame, class, votes })
+                    Some(t) => {
+                        if let Some((class, votes)) = decision(t) {
+                            self.out.events.push(OmniEvent::Classified { track_id: r.id, frame, class, votes })
+                        }
                     }
                     None => {}
                 }
@@ -390,7 +395,7 @@ impl<'m> OmniPipeline<'m> {
         for &id in &self.update.lost {
             if let Some(pos) = self.votes.iter().position(|s| s.id == id) {
                 let mut slot = self.votes.swap_remove(pos);
-                if let Some(RegionTransition::Left { class, votes }) = slot.vote.finish() {
+                if let Some((class, votes)) = slot.vote.finish().and_then(decision) {
                     self.out.events.push(OmniEvent::Classified { track_id: id, frame, class, votes });
                 }
                 let class = slot.vote.decided().flatten();
@@ -399,5 +404,14 @@ impl<'m> OmniPipeline<'m> {
         }
         // Defensive: a slot whose track vanished without a `lost` report is dropped silently.
         self.votes.retain(|s| s.seen);
+    }
+}
+
+/// The omni class and votes a region transition decided, if it decided one.
+fn decision(t: RegionTransition) -> Option<(Option<ObjectClass>, [u32; 4])> {
+    match t {
+        RegionTransition::EnteredRegion => None,
+        RegionTransition::Classified { class, votes, .. } => Some((Some(class), votes)),
+        RegionTransition::Unclassified { .. } => Some((None, [0; 4])),
     }
 }
