@@ -29,6 +29,10 @@
 //!   global matching is solved exactly per connected component of the "ever IoU-valid" graph,
 //!   which keeps long sequences with thousands of ids cheap.
 //! - Every ratio uses max(1, denominator), as TrackEval does, so empty inputs give finite numbers.
+//!
+//! Checked against py-motmetrics 1.4.0: every count and ratio agrees exactly on a golden sequence
+//! (tests/golden/mot, test `tracking::mot_metrics_match_py_motmetrics_on_golden_sequence`) and on
+//! three perturbed PETS09-S2L1 tracker outputs (not committed: derived from licensed gt).
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fmt::Write as _;
@@ -100,6 +104,8 @@ pub struct MotSummary {
     pub fp: u64,
     #[serde(rename = "fn")]
     pub fn_: u64,
+    /// Matched gt boxes, switches included (TrackEval's CLEAR_TP; py-motmetrics' `num_matches`
+    /// is this minus `id_switches`).
     pub matches: u64,
     /// Regular (not don't-care) gt boxes.
     pub gt_count: u64,
