@@ -68,6 +68,12 @@ fn knn_trains_from_a_csv_directory_and_evaluates_per_object() {
     assert!(ev.per_object.accuracy() >= ev.per_blob.accuracy() - 1e-9, "voting over frames helps");
 
     let report = compare_hw_modes(&train, &test).unwrap();
+    for v in &report.variants {
+        println!(
+            "  {:?}/{:?}: train LOO {:.3}, test per-blob {:.3}, per-object {:.3}",
+            v.hw_mode, v.area, v.train_loo, v.test_blob_accuracy, v.test_object_accuracy
+        );
+    }
     assert_eq!(report.best_hw_mode, HwMode::Radial, "{report:#?}");
 }
 
@@ -140,12 +146,12 @@ fn ptz_classifier_learns_drawn_silhouettes_and_reloads() {
         set.add(&mut ex, &img, b, class, i < 40).unwrap();
     }
     assert_eq!(set.len(), (20 * 13 + 20, 20 * 13 + 20));
-    let model = set.train(&SvmParams::default()).unwrap();
+    let model = set.train(&SvmParams::default(), &SvmParams::decider()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     model.save_dir(dir.path()).unwrap();
     let model = PtzClassifier::load_dir(dir.path()).unwrap();
     let t = model.decider.threshold();
-    assert!(t > 0.5 && t < 0.75, "drawn vehicles have H/W ≤ 0.48, people/bikes ≥ 0.71: threshold {t}");
+    assert!(t > 0.48 && t < 0.71, "drawn vehicles have H/W ≤ 0.48, people/bikes ≥ 0.71: threshold {t}");
     let (mut ptz_ok, mut hyb_ok, n) = (0, 0, 80);
     for i in 0..n {
         let class = ObjectClass::ALL[i % 4];

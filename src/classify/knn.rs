@@ -122,6 +122,8 @@ pub struct KnnModel {
     samples: Vec<KnnSample>,
     /// Normalised features, one row per sample (what linfa-nn searches).
     points: Array2<f64>,
+    /// The same rows as plain arrays (what the scan reads: no ndarray iterator overhead).
+    flat: Vec<[f64; KNN_FEATURES]>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -165,13 +167,14 @@ impl KnnModel {
     }
 
     fn assemble(k: usize, hw_mode: HwMode, norm: Normalisation, samples: Vec<KnnSample>) -> Self {
+        let flat: Vec<[f64; KNN_FEATURES]> = samples.iter().map(|s| norm.apply(s.features)).collect();
         let mut points = Array2::zeros((samples.len(), KNN_FEATURES));
-        for (mut row, s) in points.rows_mut().into_iter().zip(&samples) {
-            for (r, v) in row.iter_mut().zip(norm.apply(s.features)) {
-                *r = v;
+        for (mut row, f) in points.rows_mut().into_iter().zip(&flat) {
+            for (r, v) in row.iter_mut().zip(f) {
+                *r = *v;
             }
         }
-        Self { k, hw_mode, norm, samples, points }
+        Self { k, hw_mode, norm, samples, points, flat }
     }
 
     pub fn k(&self) -> usize {
@@ -204,11 +207,11 @@ impl KnnModel {
     /// ties in distance by index; `skip` leaves one sample out (leave-one-out).
     fn scan(&self, q: &[f64; KNN_FEATURES], k: usize, skip: Option<usize>) -> Vec<(f64, usize)> {
         let mut best: Vec<(f64, usize)> = Vec::with_capacity(k + 1);
-        for (i, row) in self.points.rows().into_iter().enumerate() {
+        for (i, p) in self.flat.iter().enumerate() {
             if Some(i) == skip {
                 continue;
             }
-            let d: f64 = row.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
+            let d = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
             if best.len() == k && best.last().is_some_and(|&(w, _)| d >= w) {
                 continue;
             }
@@ -327,8 +330,7 @@ impl KnnModel {
         }
         let correct = (0..self.samples.len())
             .filter(|&i| {
-                let q: [f64; KNN_FEATURES] = std::array::from_fn(|j| self.points[(i, j)]);
-                let nn = self.scan(&q, self.k, Some(i));
+                let nn = self.scan(&self.flat[i], self.k, Some(i));
                 self.vote(nn.iter().map(|&(_, j)| j)).0 == self.samples[i].class
             })
             .count();

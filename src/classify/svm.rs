@@ -62,8 +62,17 @@ pub struct SvmParams {
 }
 
 impl Default for SvmParams {
+    /// For HOG rows (thousands of dimensions, many samples): C = 0.1, squared hinge, balanced.
     fn default() -> Self {
         Self { c: 0.1, loss: Loss::SquaredHinge, tolerance: 0.1, max_epochs: 1000, balanced: true, seed: 0 }
+    }
+}
+
+impl SvmParams {
+    /// For the 1-D H/W decider: one feature needs little regularisation, so C = 10 (a weak C
+    /// would shrink the weight and let the bias, regularised too, slide the threshold).
+    pub fn decider() -> Self {
+        Self { c: 10.0, tolerance: 0.01, ..Self::default() }
     }
 }
 
@@ -98,7 +107,7 @@ impl LinearSvm {
         if x.len() != y.len() {
             return bad(format!("{} feature rows but {} labels", x.len(), y.len()));
         }
-        if !(p.c > 0.0 && p.c.is_finite()) || !(p.tolerance > 0.0) {
+        if !p.c.is_finite() || p.c <= 0.0 || p.tolerance.is_nan() || p.tolerance <= 0.0 {
             return bad(format!("C must be finite and > 0 and the tolerance > 0 (C = {}, tolerance = {})", p.c, p.tolerance));
         }
         let Some(d) = x.first().map(|r| r.as_ref().len()) else { return bad("the SVM training set is empty".into()) };
@@ -413,6 +422,11 @@ impl HogSvm {
 
 /// The PTZ-only classifier choice from the box's H/W (the paper's "SVM decider"): a 1-D linear
 /// SVM, i.e. a threshold learned with a margin; low H/W → car/van.
+///
+/// The SVM's one feature is ln(H/W), not H/W: a ratio's log treats 0.5 and 2 alike, so the
+/// many tall pedestrians (H/W ≈ 3) do not drag the threshold away from the car/van-vs-motorcycle
+/// gap (H/W ≈ 0.5 vs 0.7) the way a raw-H/W soft margin does. Model files store weights for
+/// ln(H/W).
 #[derive(Debug, Clone, PartialEq)]
 pub struct HwDecider {
     svm: LinearSvm,
@@ -421,10 +435,13 @@ pub struct HwDecider {
 impl HwDecider {
     /// Trains on (H/W, true route) pairs.
     pub fn train(samples: &[(f64, PtzRoute)], p: &SvmParams) -> Result<Self, ClassifyError> {
-        let x: Vec<[f32; 1]> = samples.iter().map(|&(hw, _)| [hw as f32]).collect();
+        if let Some(&(hw, _)) = samples.iter().find(|(hw, _)| !(*hw > 0.0 && hw.is_finite())) {
+            return Err(ClassifyError::Training(format!("H/W {hw} is not a positive number")));
+        }
+        let x: Vec<[f32; 1]> = samples.iter().map(|&(hw, _)| [hw.ln() as f32]).collect();
         let y: Vec<bool> = samples.iter().map(|&(_, r)| r == PtzRoute::CarVan).collect();
         let (svm, _) = LinearSvm::train(&x, &y, p)?;
-        if !(svm.w[0] < 0.0) {
+        if svm.w[0].is_nan() || svm.w[0] >= 0.0 {
             return Err(ClassifyError::Training(format!(
                 "the H/W decider came out with weight {} (car/van should have the lower H/W)",
                 svm.w[0]
@@ -435,17 +452,19 @@ impl HwDecider {
 
     /// A fixed threshold (e.g. the paper's 0.65): H/W below it → car/van.
     pub fn with_threshold(t: f64) -> Self {
-        Self { svm: LinearSvm::from_weights(vec![-1.0], t) }
+        Self { svm: LinearSvm::from_weights(vec![-1.0], t.max(f64::MIN_POSITIVE).ln()) }
     }
 
     /// The H/W where the decision flips.
     pub fn threshold(&self) -> f64 {
-        -self.svm.bias / self.svm.w[0]
+        (-self.svm.bias / self.svm.w[0]).exp()
     }
 
-    /// The route for a box with height/width `hw`.
+    /// The route for a box with height/width `hw` (a non-positive or NaN H/W, a degenerate
+    /// box, counts as flat: car/van).
     pub fn route(&self, hw: f64) -> PtzRoute {
-        if self.svm.decision_unchecked(&[hw as f32]) > 0.0 {
+        let x = if hw > 0.0 { hw.ln() } else { f64::NEG_INFINITY };
+        if x.is_nan() || self.svm.w[0] * x + self.svm.bias > 0.0 {
             PtzRoute::CarVan
         } else {
             PtzRoute::PedestrianMotorcycle
@@ -458,7 +477,7 @@ impl HwDecider {
 
     pub fn load(path: &Path) -> Result<Self, ClassifyError> {
         let svm = load_svm(path, DECIDER_MODEL, 1, ("pedestrian_motorcycle", "car_van"))?;
-        if !(svm.w[0] < 0.0) {
+        if svm.w[0].is_nan() || svm.w[0] >= 0.0 {
             return Err(ClassifyError::invalid(path, "the decider weight must be negative (car/van = low H/W)"));
         }
         Ok(Self { svm })
@@ -622,10 +641,12 @@ impl PtzTrainingSet {
         self.hw.is_empty()
     }
 
-    /// Trains the decider and both SVMs with `p`.
-    pub fn train(&self, p: &SvmParams) -> Result<PtzClassifier, ClassifyError> {
+    /// Trains both HOG SVMs with `hog` and the decider with `decider` (see
+    /// [`SvmParams::decider`]).
+    pub fn train(&self, hog: &SvmParams, decider: &SvmParams) -> Result<PtzClassifier, ClassifyError> {
+        let p = hog;
         Ok(PtzClassifier {
-            decider: HwDecider::train(&self.hw, p)?,
+            decider: HwDecider::train(&self.hw, decider)?,
             pedestrian_motorcycle: HogSvm::train(PtzRoute::PedestrianMotorcycle, &self.ped_moto.0, &self.ped_moto.1, p)?,
             car_van: HogSvm::train(PtzRoute::CarVan, &self.car_van.0, &self.car_van.1, p)?,
         })
@@ -677,7 +698,7 @@ mod tests {
             s.push((0.3 + 0.005 * i as f64, PtzRoute::CarVan));
             s.push((0.75 + 0.045 * i as f64, PtzRoute::PedestrianMotorcycle));
         }
-        let d = HwDecider::train(&s, &SvmParams { c: 10.0, ..SvmParams::default() }).unwrap();
+        let d = HwDecider::train(&s, &SvmParams::decider()).unwrap();
         let t = d.threshold();
         assert!(t > 0.55 && t < 0.75, "threshold {t}");
         assert_eq!(d.route(0.4), PtzRoute::CarVan);
@@ -687,7 +708,10 @@ mod tests {
         assert_eq!((paper.route(0.6), paper.route(0.7)), (PtzRoute::CarVan, PtzRoute::PedestrianMotorcycle));
         // Inverted labels cannot make a sensible decider.
         let inv: Vec<_> = s.iter().map(|&(hw, r)| (hw, if r == PtzRoute::CarVan { PtzRoute::PedestrianMotorcycle } else { PtzRoute::CarVan })).collect();
-        assert!(HwDecider::train(&inv, &SvmParams::default()).is_err());
+        assert!(HwDecider::train(&inv, &SvmParams::decider()).is_err());
+        assert!(HwDecider::train(&[(0.0, PtzRoute::CarVan)], &SvmParams::decider()).is_err());
+        assert_eq!(paper.route(0.0), PtzRoute::CarVan);
+        assert_eq!(paper.route(f64::NAN), PtzRoute::CarVan);
     }
 
     #[test]
