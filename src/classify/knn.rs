@@ -1,7 +1,10 @@
 //! The omni kNN classifier (DESIGN §2): k = 5 nearest neighbours over z-scored shape features,
 //! majority vote, ties broken by the nearest neighbour among the tied classes.
 //!
-//! Neighbour search is linfa-nn. Features are `[area, elongation, hw]`; area is optionally taken
+//! Neighbour search: [`KnnModel::predict`] scans all samples (owned, no index to borrow; with 3
+//! features it is the fastest for a few hundred samples: ~4x faster than the linfa-nn k-d tree
+//! at 421 samples, equal at 2000, see `benches/classify.rs`); [`KnnModel::index`] builds the
+//! linfa-nn k-d tree for large sets. Features are `[area, elongation, hw]`; area is optionally taken
 //! as `ln(area)` before z-scoring ([`AreaScale`]): object area in a fisheye image changes by a
 //! *factor* with distance from the camera, which `ln` turns into a shift, and the raw area's
 //! long right tail would otherwise squash the small classes together after z-scoring.
