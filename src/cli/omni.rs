@@ -1,0 +1,299 @@
+//! The omni-side commands: `detect`, `dataset`, `train knn`, `eval`, `bench omni`, `score`.
+
+use super::common::{ensure_parent, print_json, progress_bar, ScenarioArgs};
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use hybridcam::class::ObjectClass;
+use hybridcam::classify::dataset::{class_counts, compare_hw_modes, read_omni_dir, train_knn, write_omni_csv};
+use hybridcam::classify::features::HwMode;
+use hybridcam::classify::knn::{AreaScale, KnnModel, KnnParams};
+use hybridcam::eval::mot::{score_mot_files, write_mot_file, MotBox};
+use hybridcam::image::BgrImage;
+use hybridcam::lockstep::dataset::{extract_omni_samples, ExtractParams};
+use hybridcam::lockstep::omni_eval::{evaluate_omni, OmniEvalParams, OmniEvalReport};
+use hybridcam::omni::abl::{AblMode, AblParams};
+use hybridcam::omni::bench::{run as bench_run, BenchOptions};
+use hybridcam::omni::bgs_eval::score_cdnet;
+use hybridcam::omni::blobs::CleanupParams;
+use hybridcam::omni::pipeline::{OmniConfig, OmniPipeline};
+use hybridcam::track::tracker::TrackState;
+use hybridcam::video::{write_gray, VideoReader};
+use serde::Serialize;
+use serde_json::json;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The kNN model the service and the commands load by default.
+pub const DEFAULT_KNN_MODEL: &str = "training/models/knn.json";
+
+fn default_model_path() -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(DEFAULT_KNN_MODEL);
+    if p.exists() {
+        p
+    } else {
+        PathBuf::from(DEFAULT_KNN_MODEL)
+    }
+}
+
+/// `--model FILE` and `--abl exact|site`, shared by the commands that run the omni loop.
+#[derive(Debug, Clone, Args)]
+pub struct OmniArgs {
+    /// kNN model file (default: training/models/knn.json).
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Background model: `site` (default) or `exact` (bgslibrary-identical ABL).
+    #[arg(long, default_value = "site")]
+    pub abl: AblMode,
+}
+
+impl OmniArgs {
+    fn load_model(&self) -> anyhow::Result<KnnModel> {
+        let path = self.model.clone().unwrap_or_else(default_model_path);
+        KnnModel::load(&path).with_context(|| format!("loading the kNN model (rebuild the default one with `make model`)"))
+    }
+}
+
+#[derive(Debug, Subcommand)]
+pub enum TrainCommand {
+    /// Train the omni kNN classifier from `hybridcam dataset` CSV files.
+    Knn {
+        /// Directory of training CSVs.
+        #[arg(long)]
+        data: PathBuf,
+        /// Output model file.
+        #[arg(long, default_value = DEFAULT_KNN_MODEL)]
+        out: PathBuf,
+        /// Neighbours.
+        #[arg(long, default_value_t = 5)]
+        k: usize,
+        /// H/W feature: `image` (the paper's image axes), `radial` (box aligned with the radial
+        /// direction) or `auto` (compare both on --test and keep the better).
+        #[arg(long, default_value = "auto")]
+        hw: String,
+        /// Held-out CSV directory (other seeds) for `--hw auto` and the printed test accuracy.
+        #[arg(long)]
+        test: Option<PathBuf>,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ScoreCommand {
+    /// F-measure of ABL masks on a CDnet sequence (input/, groundtruth/, ROI.bmp, temporalROI.txt).
+    Bgs {
+        /// The CDnet sequence directory.
+        #[arg(long)]
+        dataset: PathBuf,
+        #[arg(long, default_value = "site")]
+        abl: AblMode,
+    },
+    /// MOTA / IDF1 of a MOT Challenge text file against ground truth.
+    Mot {
+        #[arg(long)]
+        gt: PathBuf,
+        #[arg(long)]
+        hyp: PathBuf,
+    },
+}
+
+pub fn detect(video: &str, omni: &OmniArgs, mot_out: Option<&Path>, raw_masks: Option<&Path>, masks: Option<&Path>) -> anyhow::Result<()> {
+    let model = omni.load_model()?;
+    let mut reader = VideoReader::open(video)?;
+    let mut frame = BgrImage::new(0, 0);
+    if !reader.read_bgr(&mut frame)? {
+        anyhow::bail!("{video}: no frames");
+    }
+    let mut cfg = OmniConfig::for_size(frame.width, frame.height);
+    cfg.abl = AblParams::for_mode(omni.abl);
+    let mut pipeline = OmniPipeline::new(cfg, &model)?;
+    for dir in [raw_masks, masks].into_iter().flatten() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let bar = progress_bar(reader.expected_frames().unwrap_or(0), "detect");
+    let mut mot: BTreeMap<u64, Vec<MotBox>> = BTreeMap::new();
+    let mut counts = [0u64; 4];
+    let mut unknown = 0u64;
+    let mut n = 0u64;
+    loop {
+        let out = pipeline.process_bgr(&frame).with_context(|| format!("{video}: frame {n}"))?;
+        let boxes: Vec<MotBox> =
+            out.tracks.iter().filter(|t| t.state == TrackState::Confirmed).map(|t| MotBox::new(t.id, t.bbox)).collect();
+        for e in &out.events {
+            if let hybridcam::omni::pipeline::OmniEvent::Classified { class, .. } = e {
+                match class {
+                    Some(c) => counts[c.index()] += 1,
+                    None => unknown += 1,
+                }
+            }
+        }
+        if !boxes.is_empty() {
+            mot.insert(n + 1, boxes);
+        }
+        if let Some(dir) = raw_masks {
+            write_gray(&dir.join(format!("{n:06}.png")), pipeline.raw_mask())?;
+        }
+        if let Some(dir) = masks {
+            write_gray(&dir.join(format!("{n:06}.png")), pipeline.cleaned_mask())?;
+        }
+        n += 1;
+        bar.set_position(n);
+        if !reader.read_bgr(&mut frame)? {
+            break;
+        }
+    }
+    bar.finish_and_clear();
+    if let Some(path) = mot_out {
+        ensure_parent(path)?;
+        write_mot_file(path, &mot)?;
+    }
+    let times = pipeline.stage_times();
+    let per_class: BTreeMap<&str, u64> = ObjectClass::ALL.iter().map(|c| (c.name(), counts[c.index()])).collect();
+    print_json(&json!({
+        "video": video,
+        "frames": n,
+        "classified": per_class,
+        "unclassified": unknown,
+        "omni_ms_per_frame": times.total_ns() as f64 / 1e6 / n.max(1) as f64,
+        "mot_out": mot_out.map(|p| p.display().to_string()),
+    }))
+}
+
+pub fn dataset(scenario: &ScenarioArgs, seconds: f64, seeds: &[u64], out: &Path, stride: u64) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let seeds: Vec<Option<u64>> = if seeds.is_empty() { vec![scenario.seed] } else { seeds.iter().copied().map(Some).collect() };
+    let mut summaries = Vec::new();
+    for seed in seeds {
+        let args = ScenarioArgs { seed, ..scenario.clone() };
+        let sc = args.load()?;
+        let seed = sc.seed;
+        let bar = progress_bar(0, &format!("seed {seed}"));
+        let params = ExtractParams { frame_stride: stride, ..Default::default() };
+        let (samples, summary) = extract_omni_samples(sc, seconds, None, &params, |i, n| {
+            bar.set_length(n);
+            bar.set_position(i);
+        })?;
+        bar.finish_and_clear();
+        let path = out.join(format!("omni_seed{seed}.csv"));
+        write_omni_csv(&path, &samples)?;
+        eprintln!("seed {seed}: {} samples of {:?} objects (van, car, motorcycle, pedestrian) → {}", summary.samples, summary.objects, path.display());
+        summaries.push(summary);
+    }
+    print_json(&summaries)
+}
+
+pub fn train(cmd: TrainCommand) -> anyhow::Result<()> {
+    match cmd {
+        TrainCommand::Knn { data, out, k, hw, test } => {
+            let train_set = read_omni_dir(&data)?;
+            let test_set = test.as_deref().map(read_omni_dir).transpose()?;
+            let (hw_mode, area, comparison) = match (hw.as_str(), &test_set) {
+                ("image", _) => (HwMode::ImageAxes, AreaScale::Log, None),
+                ("radial", _) => (HwMode::Radial, AreaScale::Log, None),
+                ("auto", Some(t)) => {
+                    let r = compare_hw_modes(&train_set, t)?;
+                    (r.best_hw_mode, r.best_area, Some(r))
+                }
+                ("auto", None) => anyhow::bail!("--hw auto needs --test DIR (held-out samples) to compare the H/W modes"),
+                (other, _) => anyhow::bail!("--hw {other:?}: expected image, radial or auto"),
+            };
+            let model = train_knn(&train_set, KnnParams { k, hw_mode, area })?;
+            ensure_parent(&out)?;
+            model.save(&out)?;
+            let eval = test_set.as_ref().map(|t| hybridcam::classify::dataset::evaluate_knn(&model, t));
+            eprintln!("wrote {} ({} samples, H/W {}, k = {k})", out.display(), train_set.len(), hw_mode.name());
+            print_json(&json!({
+                "model": out.display().to_string(),
+                "train_counts": class_counts(&train_set),
+                "hw_mode": hw_mode.name(),
+                "area_scale": format!("{area:?}"),
+                "comparison": comparison,
+                "test": eval,
+            }))
+        }
+    }
+}
+
+/// `hybridcam eval --json` (omni part).
+#[derive(Debug, Serialize)]
+struct EvalJson {
+    scenario: String,
+    seed: u64,
+    seconds: f64,
+    objects: u64,
+    omni: serde_json::Value,
+    counting: serde_json::Value,
+    tracking: serde_json::Value,
+    timing: serde_json::Value,
+}
+
+pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bool) -> anyhow::Result<()> {
+    let model = omni.load_model()?;
+    let sc = scenario.load()?;
+    let seed = sc.seed;
+    let bar = progress_bar(0, "eval");
+    let params = OmniEvalParams { seconds, ..Default::default() };
+    let mut cfg_override = None;
+    if omni.abl != AblMode::Site {
+        // The site calibration is applied by evaluate_omni; only the ABL mode changes here.
+        let sim = hybridcam::sim::Simulator::new(sc.clone())?;
+        let mut cfg = hybridcam::lockstep::omni_config_for(&sim);
+        cfg.abl = AblParams::for_mode(omni.abl);
+        cfg_override = Some(cfg);
+    }
+    let r: OmniEvalReport = evaluate_omni(sc, &model, cfg_override, &params, |i, n| {
+        bar.set_length(n);
+        bar.set_position(i);
+    })?;
+    bar.finish_and_clear();
+    let per_class: BTreeMap<&str, f64> = ObjectClass::ALL.iter().map(|c| (c.name(), r.classification.per_class.get(*c).recall)).collect();
+    let out = EvalJson {
+        scenario: scenario.path().display().to_string(),
+        seed,
+        seconds,
+        objects: r.objects,
+        omni: json!({
+            "accuracy": r.classification.accuracy,
+            "per_class": per_class,
+            "confusion": r.classification.confusion,
+            "unclassified": r.classification.unclassified,
+            "classified": r.classification.classified,
+            "total": r.classification.total,
+        }),
+        counting: json!({ "truth": r.counting_truth, "counted": r.counting_counted, "accuracy": r.counting_accuracy, "spurious_tracks": r.spurious_tracks }),
+        tracking: json!({
+            "mota": r.tracking.mota, "idf1": r.tracking.idf1, "id_switches": r.tracking.id_switches,
+            "motp": r.tracking.motp, "fp": r.tracking.fp, "fn": r.tracking.fn_, "fragmentations": r.tracking.fragmentations,
+        }),
+        timing: json!({ "omni_ms_per_frame": r.omni_ms_per_frame, "frames": r.frames }),
+    };
+    if json_out {
+        println!("{}", serde_json::to_string(&out)?);
+    } else {
+        print_json(&out)?;
+    }
+    Ok(())
+}
+
+pub fn bench_omni(frames: usize, omni: &OmniArgs, video: Option<&str>, json_out: bool) -> anyhow::Result<()> {
+    let model = match &omni.model {
+        Some(_) => Some(omni.load_model()?),
+        None => KnnModel::load(&default_model_path()).ok(),
+    };
+    let r = bench_run(&BenchOptions { frames, abl: AblParams::for_mode(omni.abl), video, model: model.as_ref() })?;
+    if json_out {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        print_json(&r)?;
+    }
+    Ok(())
+}
+
+pub fn score(cmd: ScoreCommand) -> anyhow::Result<()> {
+    match cmd {
+        ScoreCommand::Bgs { dataset, abl } => {
+            let s = score_cdnet(&dataset, &AblParams::for_mode(abl), &CleanupParams::default())?;
+            print_json(&json!({ "dataset": dataset.display().to_string(), "abl": abl.to_string(), "scores": s }))
+        }
+        ScoreCommand::Mot { gt, hyp } => print_json(&score_mot_files(&gt, &hyp)?),
+    }
+}
+
