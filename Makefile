@@ -3,7 +3,11 @@
 CARGO ?= cargo
 DEMO_OUT ?= out/demo
 
-.PHONY: demo test deps bench eval
+.PHONY: demo test deps bench eval model
+HYBRIDCAM = $(CARGO) run --release --quiet --bin hybridcam --
+TRAIN_SEEDS ?= 1,2,3,4
+TEST_SEEDS ?= 101,102,103,104
+DATA_SECONDS ?= 300
 deps:
 	@scripts/install-deps.sh
 
@@ -19,3 +23,10 @@ bench: deps
 
 eval: deps
 	$(CARGO) run --release --bin hybridcam -- eval --json
+
+# Rebuilds the shipped omni kNN model from simulated traffic: training samples from TRAIN_SEEDS,
+# held-out samples from TEST_SEEDS (used to pick the H/W mode and report test accuracy).
+model: deps
+	$(HYBRIDCAM) dataset --seeds $(TRAIN_SEEDS) --seconds $(DATA_SECONDS) --out out/data/train
+	$(HYBRIDCAM) dataset --seeds $(TEST_SEEDS) --seconds $(DATA_SECONDS) --out out/data/test
+	$(HYBRIDCAM) train knn --data out/data/train --test out/data/test --hw auto --out training/models/knn.json

@@ -39,12 +39,15 @@ pub struct OmniScoreConfig {
     pub min_visible_fraction: f64,
     /// Observations whose bbox area (px²) is below this are don't care.
     pub min_area_px: f64,
+    /// Observations with fewer visible pixels than this are don't care: a detector that drops
+    /// blobs below `min_area` (DESIGN §2: cats, dogs, noise) cannot be asked to find them.
+    pub min_pixels: u32,
 }
 
 impl Default for OmniScoreConfig {
     fn default() -> Self {
         // 40 px² ≈ a 6x7 box at 528x480: about the smallest blob the omni loop keeps.
-        Self { min_visible_fraction: 0.3, min_area_px: 40.0 }
+        Self { min_visible_fraction: 0.3, min_area_px: 40.0, min_pixels: 0 }
     }
 }
 
@@ -82,6 +85,8 @@ pub struct GtObservation {
     pub bbox: Rect,
     /// Fraction of the object not occluded and inside the image, 0..1.
     pub visible_fraction: f64,
+    /// Visible pixels of the object (its silhouette area); `u32::MAX` when unknown.
+    pub pixels: u32,
 }
 
 /// One confirmed system track in one frame.
@@ -180,7 +185,7 @@ impl OmniScorer {
 
     /// Whether an observation is don't care under this configuration.
     pub fn is_dont_care(&self, o: &GtObservation) -> bool {
-        o.visible_fraction < self.cfg.min_visible_fraction || o.bbox.area() < self.cfg.min_area_px
+        o.visible_fraction < self.cfg.min_visible_fraction || o.bbox.area() < self.cfg.min_area_px || o.pixels < self.cfg.min_pixels
     }
 
     pub fn add_frame(&mut self, f: &OmniFrame) -> Result<(), EvalError> {
@@ -302,7 +307,7 @@ mod tests {
     }
 
     fn obs(id: u64, visible_fraction: f64) -> GtObservation {
-        GtObservation { id, bbox: rect(id), visible_fraction }
+        GtObservation { id, bbox: rect(id), visible_fraction, pixels: u32::MAX }
     }
 
     fn trk(id: u64, on: u64, class: Option<ObjectClass>) -> SystemTrack {
@@ -366,11 +371,11 @@ mod tests {
     fn dont_care_thresholds_are_parameters() {
         let (objects, frames) = scenario();
         // With no visibility threshold object 5 is scored and track 15 tracks it.
-        let cfg = OmniScoreConfig { min_visible_fraction: 0.0, min_area_px: 0.0 };
+        let cfg = OmniScoreConfig { min_visible_fraction: 0.0, min_area_px: 0.0, min_pixels: 0 };
         let s = score_omni(cfg, &objects, &frames).unwrap();
         assert_eq!((s.tracking.gt_count, s.tracking.matches, s.tracking.ignored), (30, 24, 0));
         // Boxes of 400 px² are "tiny" under a 500 px² threshold: everything is don't care.
-        let cfg = OmniScoreConfig { min_visible_fraction: 0.0, min_area_px: 500.0 };
+        let cfg = OmniScoreConfig { min_visible_fraction: 0.0, min_area_px: 500.0, min_pixels: 0 };
         let s = score_omni(cfg, &objects, &frames).unwrap();
         assert_eq!((s.tracking.gt_count, s.tracking.fp), (0, 6));
         let scorer = OmniScorer::new(OmniScoreConfig::default(), &objects).unwrap();

@@ -7,7 +7,8 @@
 //!
 //! Rules (also in the README): the first `warmup_s` seconds are processed but not scored (the
 //! background model starts from a frame full of traffic, as on a real site at start-up); a
-//! ground-truth box less than 30 % visible or under 40 px² is *don't care*; an object *crossed*
+//! ground-truth box less than 30 % visible, under 40 px², or with fewer visible pixels than 1.5x the
+//! loop's `min_area` is *don't care*; an object *crossed*
 //! the region when it was seen inside it (|θ| ≤ half-angle) and is outside it (or gone) at the
 //! end of the run — objects still inside at the end cannot have been classified yet.
 
@@ -81,6 +82,10 @@ pub fn evaluate_omni(
     let mut sim = Simulator::new(scenario)?;
     let frames = frames_for(&sim, params.seconds)?;
     let cfg = omni.unwrap_or_else(|| omni_config_for(&sim));
+    let mut score_cfg = params.score;
+    // Objects smaller than the blobs the loop keeps are don't care (opening also trims a blob's
+    // rim, hence the margin).
+    score_cfg.min_pixels = score_cfg.min_pixels.max(cfg.cleanup.min_area * 3 / 2);
     let region = cfg.region_half_deg;
     let mut pipeline = OmniPipeline::new(cfg, model)?;
     let (w, h) = (sim.scenario().omni.width as usize, sim.scenario().omni.height as usize);
@@ -112,7 +117,7 @@ pub fn evaluate_omni(
                 let entry = objects.entry(id).or_insert((o.class, false));
                 entry.1 |= inside;
                 inside_at_end.insert(id, inside);
-                gt.push(GtObservation { id, bbox, visible_fraction: o.visible_fraction });
+                gt.push(GtObservation { id, bbox, visible_fraction: o.visible_fraction, pixels: o.omni_pixels });
             }
             // Objects that left the view this frame are no longer inside.
             for (id, ins) in inside_at_end.iter_mut() {
@@ -147,7 +152,7 @@ pub fn evaluate_omni(
         .iter()
         .map(|(&id, &(class, seen_inside))| GtObjectInfo { id, class, crossed_region: seen_inside && !inside_at_end.get(&id).copied().unwrap_or(false) })
         .collect();
-    let score = score_omni(params.score, &infos, &score_frames)?;
+    let score = score_omni(score_cfg, &infos, &score_frames)?;
     let per_object = score
         .objects
         .iter()
