@@ -85,6 +85,7 @@ pub struct Simulator {
     frame: u64,
     omni_stats: Option<(u64, Vec<ObjStats>)>,
     ptz_stats: Option<(u64, Vec<ObjStats>)>,
+    ptz_pose: Option<(u64, PtzPose)>,
     road_normal_deg: f64,
 }
 
@@ -157,6 +158,7 @@ impl Simulator {
             frame: 0,
             omni_stats: None,
             ptz_stats: None,
+            ptz_pose: None,
             road_normal_deg,
         };
         sim.pose_objects();
@@ -222,6 +224,7 @@ impl Simulator {
         let k = self.shadow_factor();
         let stats = self.ptz_layer.draw(&cam, &self.posed, k);
         self.ptz_stats = Some((self.frame, stats));
+        self.ptz_pose = Some((self.frame, cam.pose));
         let (w, h) = (self.rig.width, self.rig.height);
         resize(out, w, h);
         let maps = self.blur_maps(&cam, pose_open, pose_close);
@@ -297,7 +300,8 @@ impl Simulator {
                 }
             })
             .collect();
-        FrameTruth { frame: self.frame, time_s: self.time_s(), objects }
+        let ptz_pose = self.ptz_pose.filter(|(f, _)| *f == self.frame).map(|(_, p)| p);
+        FrameTruth { frame: self.frame, time_s: self.time_s(), ptz_pose, objects }
     }
 
     /// Image direction (image angle: 0 = +x, 90 = +y) perpendicular to the road, pointing from

@@ -306,7 +306,7 @@ pub fn contact_sheet(scenario: Scenario, path: &Path, max_search_s: f64) -> Resu
     }
     let mut labels = vec![
         ("omni (fisheye 528x480)".to_string(), 8, 22),
-        ("omni + truth boxes: van blue, car green, motorcycle orange, pedestrian magenta".to_string(), ow + 8, 22),
+        ("truth boxes: van blue, car green, motorcycle orange, pedestrian pink".to_string(), ow + 8, 22),
     ];
     for (k, s) in shots.iter().enumerate() {
         labels.push((format!("PTZ {:.1}x: {}", s.zoom, s.class), (k % 2) * tw + 8, oh + (k / 2) * th + 24));
@@ -335,13 +335,17 @@ fn write_with_labels(path: &Path, img: &BgrImage, labels: &[(String, usize, usiz
             .map_err(cv)?;
         }
     }
-    let mut out = BgrImage::new(0, 0);
-    video::mat_to_bgr(&mat, &mut out)
-        .map_err(|reason| SimError::Video(video::VideoError::Write { path: path.to_path_buf(), reason }))?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     }
-    Ok(video::write_bgr(path, &out)?)
+    let name = path.to_string_lossy().into_owned();
+    // Maximum PNG compression: the sheet is committed to the repository.
+    let params = opencv::core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_PNG_COMPRESSION, 9]);
+    if opencv::imgcodecs::imwrite(&name, &mat, &params).map_err(cv)? {
+        Ok(())
+    } else {
+        Err(SimError::Video(video::VideoError::Write { path: path.to_path_buf(), reason: "OpenCV refused to write it".into() }))
+    }
 }
 
 #[cfg(test)]

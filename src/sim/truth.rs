@@ -1,6 +1,7 @@
 //! Ground truth per frame, and its two export formats (JSON lines, MOT Challenge text).
 
 use crate::class::ObjectClass;
+use crate::driver::PtzPose;
 use crate::geom::Rect;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -11,6 +12,8 @@ pub struct FrameTruth {
     /// Frame index, from 0.
     pub frame: u64,
     pub time_s: f64,
+    /// Mid-exposure pose of the PTZ frame rendered for this frame, if one was.
+    pub ptz_pose: Option<PtzPose>,
     pub objects: Vec<ObjectTruth>,
 }
 
@@ -84,7 +87,7 @@ mod tests {
             ptz_bbox: None,
             ptz_visible_fraction: 0.0,
         };
-        let t = FrameTruth { frame: 0, time_s: 0.0, objects: vec![o(3, Some(bounds_rect((10, 20, 14, 20)))), o(4, None)] };
+        let t = FrameTruth { frame: 0, time_s: 0.0, ptz_pose: None, objects: vec![o(3, Some(bounds_rect((10, 20, 14, 20)))), o(4, None)] };
         assert_eq!(t.mot_lines(), "1,3,10,20,5,1,1,-1,-1,-1\n");
         let back: FrameTruth = serde_json::from_str(&t.to_json_line().unwrap()).unwrap();
         assert_eq!(back, t);
