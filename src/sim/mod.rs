@@ -17,7 +17,7 @@ pub mod traffic;
 pub mod truth;
 pub mod world;
 
-use crate::driver::sim::DynamicsError;
+use crate::driver::sim::{DynamicsError, PtzMechanics};
 use crate::driver::PtzPose;
 use crate::geom::{angle_diff_deg, azimuth_deg, Point2};
 use crate::image::BgrImage;
@@ -236,6 +236,18 @@ impl Simulator {
             &self.ptz_blur
         };
         self.sensor.expose(src, &mut out.data, 3 * w, self.time_s(), self.frame, CameraId::Ptz);
+    }
+
+    /// The PTZ poses at the opening and closing of the current frame's exposure
+    /// (time ± exposure/2), advancing the driver's mechanics (shared with a
+    /// [`crate::driver::sim::SimPtzDriver`] through its `mechanics_handle`) to the closing time.
+    /// Feed them to [`Simulator::render_ptz`].
+    pub fn exposure_poses(&self, mech: &mut PtzMechanics) -> (PtzPose, PtzPose) {
+        let half = self.scenario.imaging.exposure_s / 2.0;
+        mech.advance_to(self.time_s() - half);
+        let open = mech.pose();
+        mech.advance_to(self.time_s() + half);
+        (open, mech.pose())
     }
 
     /// Homographies from sub-exposure poses to the rendered mid pose, enough of them that

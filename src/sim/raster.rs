@@ -24,6 +24,8 @@ pub struct Sv {
 
 /// Target fisheye sub-triangle edge length, pixels.
 const FISHEYE_EDGE_PX: f64 = 6.0;
+/// Most vertices of one world polygon (shadow hulls of 10-sided cylinders have up to 20).
+const MAX_VERTS: usize = 40;
 /// Pinhole near plane, metres.
 const NEAR_M: f64 = 0.05;
 
@@ -109,13 +111,13 @@ impl Projector for PinholeCamera {
     }
 
     fn polygon(&self, world: &[V3], emit: &mut dyn FnMut(&[Sv])) {
-        let mut cam: [V3; 16] = [V3::zeros(); 16];
-        let n = world.len().min(16);
+        let mut cam: [V3; MAX_VERTS] = [V3::zeros(); MAX_VERTS];
+        let n = world.len().min(MAX_VERTS);
         for (c, w) in cam.iter_mut().zip(world) {
             *c = self.to_camera(w);
         }
         // Clip against the near plane (Sutherland–Hodgman, one plane).
-        let mut clipped: [V3; 32] = [V3::zeros(); 32];
+        let mut clipped: [V3; 2 * MAX_VERTS] = [V3::zeros(); 2 * MAX_VERTS];
         let mut m = 0;
         for k in 0..n {
             let (a, b) = (cam[k], cam[(k + 1) % n]);
@@ -133,7 +135,7 @@ impl Projector for PinholeCamera {
         if m < 3 {
             return;
         }
-        let mut out = [Sv::default(); 32];
+        let mut out = [Sv::default(); 2 * MAX_VERTS];
         for k in 0..m {
             let p = self.project_camera(&clipped[k]);
             out[k] = Sv { x: p.x as f32, y: p.y as f32, iz: (1.0 / clipped[k].z) as f32 };
@@ -160,8 +162,8 @@ impl Projector for FisheyeCamera {
     }
 
     fn polygon(&self, world: &[V3], emit: &mut dyn FnMut(&[Sv])) {
-        let n = world.len().min(16);
-        let mut sv = [Sv::default(); 16];
+        let n = world.len().min(MAX_VERTS);
+        let mut sv = [Sv::default(); MAX_VERTS];
         for k in 0..n {
             match self.sv(&world[k]) {
                 Some(s) => sv[k] = s,

@@ -93,7 +93,7 @@ pub fn render_to_dir(scenario: Scenario, opts: &RenderOptions) -> Result<RenderS
     };
     let exposure = scenario.imaging.exposure_s;
     let home = scenario.ptz_home();
-    let mut mech = PtzMechanics::new((&scenario.ptz.dynamics).into(), home, -exposure)?;
+    let mut mech = PtzMechanics::new(scenario.ptz_dynamics(), home, -exposure)?;
     let mut sim = Simulator::new(scenario)?;
     let frames = (opts.seconds * sim.fps()).round().max(0.0) as u64;
     let names = ["omni.avi", "ptz.avi", "truth.jsonl", "omni_gt.txt"].map(|n| dir.join(n));
@@ -116,15 +116,11 @@ pub fn render_to_dir(scenario: Scenario, opts: &RenderOptions) -> Result<RenderS
     let mut next_cmd = 0;
     for _ in 0..frames {
         let t = sim.time_s();
-        let (t_open, t_close) = (t - exposure / 2.0, t + exposure / 2.0);
-        while next_cmd < path.len() && path[next_cmd].t_s <= t_close {
+        while next_cmd < path.len() && path[next_cmd].t_s <= t + exposure / 2.0 {
             mech.command(path[next_cmd].pose, path[next_cmd].t_s);
             next_cmd += 1;
         }
-        mech.advance_to(t_open);
-        let open = mech.pose();
-        mech.advance_to(t_close);
-        let close = mech.pose();
+        let (open, close) = sim.exposure_poses(&mut mech);
         sim.render_omni(&mut omni);
         sim.render_ptz(open, close, &mut ptz);
         omni_avi.write(&omni)?;

@@ -531,6 +531,11 @@ impl Scenario {
     pub fn ptz_home(&self) -> PtzPose {
         self.ptz.home.into()
     }
+
+    /// The PTZ dynamics for the simulated driver (`SimPtzDriver::builder(..).dynamics(..)`).
+    pub fn ptz_dynamics(&self) -> PtzDynamics {
+        (&self.ptz.dynamics).into()
+    }
 }
 
 #[cfg(test)]
