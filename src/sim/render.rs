@@ -302,7 +302,7 @@ pub fn contact_sheet(scenario: Scenario, path: &Path, max_search_s: f64) -> Resu
     }
     let mut labels = vec![
         ("omni (fisheye 528x480)".to_string(), 8, 22),
-        ("truth boxes: van blue, car green, motorcycle orange, pedestrian pink".to_string(), ow + 8, 22),
+        ("truth: van blue, car green, moto orange, ped pink".to_string(), ow + 8, 22),
     ];
     for (k, s) in shots.iter().enumerate() {
         labels.push((format!("PTZ {:.1}x: {}", s.zoom, s.class), (k % 2) * tw + 8, oh + (k / 2) * th + 24));
