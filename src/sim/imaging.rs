@@ -73,11 +73,11 @@ impl Sensor {
 
     /// Applies gain and noise to `src` (rows of `row_bytes`) into `dst`.
     pub fn expose(&self, src: &[u8], dst: &mut [u8], row_bytes: usize, t_s: f64, frame: u64, cam: CameraId) {
-        let g = self.gain(t_s);
-        let lut: [i16; 256] = std::array::from_fn(|v| (v as f64 * g).round().min(255.0) as i16);
+        // Gain in 1/128 steps as a multiply (not a table look-up) so the loop vectorises.
+        let g = (self.gain(t_s) * 128.0).round().clamp(0.0, 255.0) as u16;
         if self.sigma <= 0.0 || self.table.is_empty() {
             for (d, &s) in dst.iter_mut().zip(src) {
-                *d = lut[s as usize] as u8;
+                *d = ((s as u16 * g + 64) >> 7).min(255) as u8;
             }
             return;
         }
@@ -87,7 +87,8 @@ impl Sensor {
             let start = (mix64(base ^ row as u64) as usize) & mask;
             let noise = &self.table[start..start + s.len()];
             for ((d, &s), &n) in d.iter_mut().zip(s).zip(noise) {
-                *d = (lut[s as usize] + n as i16).clamp(0, 255) as u8;
+                let v = ((s as u16 * g + 64) >> 7) as i16 + n as i16;
+                *d = v.clamp(0, 255) as u8;
             }
         }
     }
@@ -97,34 +98,49 @@ impl Sensor {
 /// homography from a sub-exposure image to the rendered one — exact for a camera turning and
 /// zooming about its optical centre). Samples outside the image take the nearest edge pixel.
 pub fn motion_blur(src: &[u8], width: usize, height: usize, maps: &[Matrix3<f64>], dst: &mut [u8]) {
+    /// The homography is evaluated exactly every CHUNK pixels and linearly in between (in 16.16
+    /// fixed point): no division or float conversion per sample, and over 32 px a rotation
+    /// homography deviates from linear by far less than a pixel.
+    const CHUNK: usize = 32;
     let k = maps.len().max(1) as u32;
-    let (wm, hm) = (width as f32 - 1.0, height as f32 - 1.0);
-    let cols: Vec<[f32; 9]> = maps
-        .iter()
-        .map(|m| [0, 1, 2, 3, 4, 5, 6, 7, 8].map(|i| m[(i / 3, i % 3)] as f32))
-        .collect();
+    let (wmax, hmax) = ((width as i64 - 1) << 16, (height as i64 - 1) << 16);
+    let mut acc = vec![[0u32; 3]; width];
     for j in 0..height {
-        let yc = j as f32 + 0.5;
-        let row = &mut dst[3 * j * width..3 * (j + 1) * width];
-        let mut acc = vec![[0u32; 3]; width];
-        for h in &cols {
-            let (mut qx, mut qy, mut qz) = (h[0] * 0.5 + h[1] * yc + h[2], h[3] * 0.5 + h[4] * yc + h[5], h[6] * 0.5 + h[7] * yc + h[8]);
-            for a in acc.iter_mut() {
-                let inv = 1.0 / qz;
-                let x = (qx * inv).clamp(0.0, wm) as usize;
-                let y = (qy * inv).clamp(0.0, hm) as usize;
-                let p = 3 * (y * width + x);
-                a[0] += src[p] as u32;
-                a[1] += src[p + 1] as u32;
-                a[2] += src[p + 2] as u32;
-                qx += h[0];
-                qy += h[3];
-                qz += h[6];
+        let yc = j as f64 + 0.5;
+        acc.fill([0; 3]);
+        for m in maps {
+            let at = |x: f64| {
+                let q = m * nalgebra::Vector3::new(x, yc, 1.0);
+                ((q.x / q.z * 65536.0) as i64, (q.y / q.z * 65536.0) as i64)
+            };
+            let mut x0 = 0;
+            let mut a = at(0.5);
+            while x0 < width {
+                let n = CHUNK.min(width - x0);
+                let b = at((x0 + n) as f64 + 0.5);
+                let (dx, dy) = ((b.0 - a.0) / n as i64, (b.1 - a.1) / n as i64);
+                let (mut fx, mut fy) = a;
+                for cell in &mut acc[x0..x0 + n] {
+                    let x = (fx.clamp(0, wmax) >> 16) as usize;
+                    let y = (fy.clamp(0, hmax) >> 16) as usize;
+                    let p = 3 * (y * width + x);
+                    let px = &src[p..p + 3];
+                    cell[0] += px[0] as u32;
+                    cell[1] += px[1] as u32;
+                    cell[2] += px[2] as u32;
+                    fx += dx;
+                    fy += dy;
+                }
+                a = b;
+                x0 += n;
             }
         }
+        let row = &mut dst[3 * j * width..3 * (j + 1) * width];
+        // Multiply by the reciprocal: an integer division per channel costs more than the sampling.
+        let inv = 1.0 / k as f32;
         for (o, a) in row.chunks_exact_mut(3).zip(&acc) {
             for c in 0..3 {
-                o[c] = ((a[c] + k / 2) / k) as u8;
+                o[c] = (a[c] as f32 * inv + 0.5) as u8;
             }
         }
     }

@@ -78,9 +78,10 @@ pub struct Simulator {
     rig: PtzRig,
     omni_layer: Layer,
     ptz_layer: Layer,
-    /// Pose the PTZ background was traced for.
-    ptz_bg_pose: Option<PtzPose>,
-    ptz_blur: Vec<u8>,
+    /// Pose (and ray block size) the PTZ background was traced for.
+    ptz_bg_pose: Option<(PtzPose, usize)>,
+    /// Outputs of the motion-blur passes.
+    ptz_blur: [Vec<u8>; 2],
     sensor: Sensor,
     frame: u64,
     omni_stats: Option<(u64, Vec<ObjStats>)>,
@@ -153,7 +154,7 @@ impl Simulator {
             omni_layer,
             ptz_layer,
             ptz_bg_pose: None,
-            ptz_blur: Vec::new(),
+            ptz_blur: [Vec::new(), Vec::new()],
             sensor,
             frame: 0,
             omni_stats: None,
@@ -217,9 +218,12 @@ impl Simulator {
     pub fn render_ptz(&mut self, pose_open: PtzPose, pose_close: PtzPose, out: &mut BgrImage) {
         let mid = interpolate_pose(pose_open, pose_close, 0.5);
         let cam = self.rig.camera(mid);
-        if self.ptz_bg_pose != Some(cam.pose) {
-            self.ptz_layer.trace_pinhole_background(&cam, &self.world);
-            self.ptz_bg_pose = Some(cam.pose);
+        let passes = self.blur_passes(&cam, pose_open, pose_close);
+        // A frame blurred by several pixels cannot show background detail finer than 2 px.
+        let block = if passes.is_empty() { 1 } else { 2 };
+        if self.ptz_bg_pose != Some((cam.pose, block)) {
+            self.ptz_layer.trace_pinhole_background(&cam, &self.world, block);
+            self.ptz_bg_pose = Some((cam.pose, block));
         }
         let k = self.shadow_factor();
         let stats = self.ptz_layer.draw(&cam, &self.posed, k);
@@ -227,15 +231,23 @@ impl Simulator {
         self.ptz_pose = Some((self.frame, cam.pose));
         let (w, h) = (self.rig.width, self.rig.height);
         resize(out, w, h);
-        let maps = self.blur_maps(&cam, pose_open, pose_close);
-        let src = if maps.is_empty() {
-            &self.ptz_layer.colour
-        } else {
-            self.ptz_blur.resize(3 * w * h, 0);
-            imaging::motion_blur(&self.ptz_layer.colour, w, h, &maps, &mut self.ptz_blur);
-            &self.ptz_blur
+        let (t, frame) = (self.time_s(), self.frame);
+        let [b0, b1] = &mut self.ptz_blur;
+        b0.resize(3 * w * h, 0);
+        b1.resize(3 * w * h, 0);
+        let src: &[u8] = match passes.as_slice() {
+            [] => &self.ptz_layer.colour,
+            [p0] => {
+                imaging::motion_blur(&self.ptz_layer.colour, w, h, p0, b0);
+                b0
+            }
+            [p0, p1, ..] => {
+                imaging::motion_blur(&self.ptz_layer.colour, w, h, p0, b0);
+                imaging::motion_blur(b0, w, h, p1, b1);
+                b1
+            }
         };
-        self.sensor.expose(src, &mut out.data, 3 * w, self.time_s(), self.frame, CameraId::Ptz);
+        self.sensor.expose(src, &mut out.data, 3 * w, t, frame, CameraId::Ptz);
     }
 
     /// The PTZ poses at the opening and closing of the current frame's exposure
@@ -250,9 +262,12 @@ impl Simulator {
         (open, mech.pose())
     }
 
-    /// Homographies from sub-exposure poses to the rendered mid pose, enough of them that
-    /// consecutive samples are ≤ 1.5 px apart (at most 24); empty for a still frame.
-    fn blur_maps(&self, mid: &PinholeCamera, open: PtzPose, close: PtzPose) -> Vec<Matrix3<f64>> {
+    /// Motion-blur passes for an exposure from `open` to `close`: each pass is a list of
+    /// homographies from sub-exposure poses to the rendered mid pose. The first pass samples the
+    /// whole exposure at ≤ 6 poses; if those are more than 1.5 px apart a second pass fills each
+    /// gap with ≤ 6 more (the two box filters compose into up to 36 uniform samples for the
+    /// price of 12). Empty for a still frame.
+    fn blur_passes(&self, mid: &PinholeCamera, open: PtzPose, close: PtzPose) -> Vec<Vec<Matrix3<f64>>> {
         let (c0, c1) = (self.rig.camera(open), self.rig.camera(close));
         let (Some(h0), Some(h1)) = (rotation_homography(mid, &c0), rotation_homography(mid, &c1)) else {
             return Vec::new();
@@ -269,13 +284,20 @@ impl Simulator {
         if !(span > 0.5) {
             return Vec::new();
         }
-        let n = ((span / 1.5).ceil() as usize).clamp(2, 24);
-        (0..n)
-            .filter_map(|k| {
-                let pose = interpolate_pose(open, close, (k as f64 + 0.5) / n as f64);
-                rotation_homography(mid, &self.rig.camera(pose))
-            })
-            .collect()
+        let maps = |fractions: Vec<f64>| -> Vec<Matrix3<f64>> {
+            fractions
+                .into_iter()
+                .filter_map(|s| rotation_homography(mid, &self.rig.camera(interpolate_pose(open, close, s))))
+                .collect()
+        };
+        let n1 = ((span / 1.5).ceil() as usize).clamp(2, 6);
+        let mut passes = vec![maps((0..n1).map(|k| (k as f64 + 0.5) / n1 as f64).collect())];
+        let gap = span / n1 as f64;
+        if gap > 1.5 {
+            let n2 = ((gap / 1.5).ceil() as usize).clamp(2, 6);
+            passes.push(maps((0..n2).map(|k| 0.5 + ((k as f64 + 0.5) / n2 as f64 - 0.5) / n1 as f64).collect()));
+        }
+        passes
     }
 
     /// Ground truth of the current frame. Omni boxes, pixel counts and θ come from the last

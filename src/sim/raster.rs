@@ -252,7 +252,9 @@ pub struct Layer {
 
 #[inline]
 fn to_u8(c: Colour) -> [u8; 3] {
-    c.map(|v| v.round().clamp(0.0, 255.0) as u8)
+    // `as u8` saturates (and maps NaN to 0); adding 0.5 rounds the non-negative values
+    // without a libm `roundf` call.
+    c.map(|v| (v + 0.5) as u8)
 }
 
 impl Layer {
@@ -324,9 +326,11 @@ impl Layer {
         Layer::new(width, height, vec![(0, width as i32); height])
     }
 
-    /// Ray-traces the static background for a pinhole pose, one ray per pixel, testing each row
-    /// only against the static boxes whose projected bounds reach it.
-    pub fn trace_pinhole_background(&mut self, cam: &PinholeCamera, world: &World) {
+    /// Ray-traces the static background for a pinhole pose, one ray per `block` x `block`
+    /// pixels (1 for still frames; 2 when motion blur will smear the frame anyway), testing each
+    /// row only against the static boxes whose projected bounds reach it.
+    pub fn trace_pinhole_background(&mut self, cam: &PinholeCamera, world: &World, block: usize) {
+        let block = block.max(1);
         let (w, h) = (self.width, self.height);
         let mut rects: Vec<(usize, f64, f64, f64, f64)> = Vec::new();
         for (bi, b) in world.boxes.iter().enumerate() {
@@ -355,25 +359,33 @@ impl Layer {
         }
         let rt = cam.rot.transpose();
         let f = cam.focal_px;
+        // Unnormalised rays d = Rᵀ·((x − cx)/f, (y − cy)/f, 1): their camera z is 1, so the
+        // inverse depth of a hit at parameter t is simply 1/t.
+        let step = rt * V3::new(block as f64 / f, 0.0, 0.0);
         let mut cands: Vec<usize> = Vec::with_capacity(rects.len());
         let mut row_cands: Vec<(usize, f64, f64)> = Vec::with_capacity(rects.len());
-        for j in 0..h {
-            let yc = j as f64 + 0.5;
+        for j0 in (0..h).step_by(block) {
+            let yc = j0 as f64 + block as f64 / 2.0;
             row_cands.clear();
             row_cands.extend(rects.iter().filter(|r| yc >= r.2 && yc <= r.4).map(|r| (r.0, r.1, r.3)));
-            let cy = (yc - cam.center.y) / f;
-            for i in 0..w {
-                let xc = i as f64 + 0.5;
-                let c = V3::new((xc - cam.center.x) / f, cy, 1.0);
-                let len = c.norm();
-                let d = rt * (c / len);
+            let x_first = block as f64 / 2.0;
+            let mut d = rt * V3::new((x_first - cam.center.x) / f, (yc - cam.center.y) / f, 1.0);
+            for i0 in (0..w).step_by(block) {
+                let xc = i0 as f64 + x_first;
                 cands.clear();
                 cands.extend(row_cands.iter().filter(|r| xc >= r.1 && xc <= r.2).map(|r| r.0));
                 let hit = world.trace(&cam.position, &d, &cands);
-                let p = j * w + i;
-                self.bg_iz[p] = if hit.t.is_finite() { (len / hit.t) as f32 } else { 0.0 };
-                self.bg_ground[p] = hit.ground;
-                self.bg[3 * p..3 * p + 3].copy_from_slice(&to_u8(hit.colour));
+                let iz = if hit.t.is_finite() { (1.0 / hit.t) as f32 } else { 0.0 };
+                let c = to_u8(hit.colour);
+                for j in j0..(j0 + block).min(h) {
+                    for i in i0..(i0 + block).min(w) {
+                        let p = j * w + i;
+                        self.bg_iz[p] = iz;
+                        self.bg_ground[p] = hit.ground;
+                        self.bg[3 * p..3 * p + 3].copy_from_slice(&c);
+                    }
+                }
+                d += step;
             }
         }
     }

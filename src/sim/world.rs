@@ -27,7 +27,7 @@ pub struct StaticBox {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hit {
     pub colour: Colour,
-    /// Distance along the (unit) ray; infinite for the sky.
+    /// Ray parameter of the hit (the distance for a unit direction); infinite for the sky.
     pub t: f64,
     /// The ray hit the ground (shadows may fall there).
     pub ground: bool,
@@ -135,7 +135,7 @@ impl World {
 
     #[inline]
     fn tex_at(&self, u: f64, v: f64) -> f32 {
-        let (i, j) = ((u.floor() as i64) as usize & (TEX - 1), (v.floor() as i64) as usize & (TEX - 1));
+        let (i, j) = (ifloor(u) as usize & (TEX - 1), ifloor(v) as usize & (TEX - 1));
         self.tex[j * TEX + i]
     }
 
@@ -145,7 +145,7 @@ impl World {
         match style {
             LineStyle::None => false,
             LineStyle::Solid => d.abs() < m,
-            LineStyle::Dashed => d.abs() < m && x.rem_euclid(self.period) < self.dash,
+            LineStyle::Dashed => d.abs() < m && frac(x / self.period) * self.period < self.dash,
             LineStyle::Double => (d.abs() - (m + 0.06)).abs() < m,
         }
     }
@@ -169,14 +169,14 @@ impl World {
         } else if ay < self.kerb_out {
             (rgb(168.0, 166.0, 160.0), 0.05 * fine)
         } else if ay < self.walk_out {
-            let tile = |v: f64| (v / 0.6).rem_euclid(1.0) < 0.04;
+            let tile = |v: f64| frac(v / 0.6) < 0.04;
             let joint = tile(x) || tile(ay - self.kerb_out);
             let c = if joint { rgb(105.0, 100.0, 95.0) } else { rgb(152.0, 142.0, 130.0) };
             (c, 0.06 * fine + 0.05 * coarse)
         } else if y < 0.0 {
             (rgb(72.0, 112.0, 52.0), 0.18 * fine + 0.15 * coarse)
         } else {
-            let tile = |v: f64| (v / 1.2).rem_euclid(1.0) < 0.025;
+            let tile = |v: f64| frac(v / 1.2) < 0.025;
             let c = if tile(x) || tile(y) { rgb(120.0, 118.0, 112.0) } else { rgb(172.0, 168.0, 158.0) };
             (c, 0.05 * fine + 0.06 * coarse)
         };
@@ -192,7 +192,7 @@ impl World {
         [0, 1, 2].map(|i| horizon[i] + (zenith[i] - horizon[i]) * up.sqrt())
     }
 
-    /// First hit of the ray `o + t·d` (`d` unit) among the ground, the static boxes listed in
+    /// First hit of the ray `o + t·d` among the ground, the static boxes listed in
     /// `candidates`, and the sky.
     pub fn trace(&self, o: &V3, d: &V3, candidates: &[usize]) -> Hit {
         let mut best_t = f64::INFINITY;
@@ -214,8 +214,8 @@ impl World {
                 let p = o + d * best_t;
                 let mut c = b.colour;
                 if b.facade && axis == 1 && sign < 0.0 {
-                    let wx = (p.x / 3.0).rem_euclid(1.0);
-                    let wz = p.z.rem_euclid(3.2);
+                    let wx = frac(p.x / 3.0);
+                    let wz = frac(p.z / 3.2) * 3.2;
                     let shop = p.z < 3.0 && (0.5..2.7).contains(&p.z) && (0.1..0.9).contains(&wx);
                     if shop || (p.z > 3.0 && (0.3..0.7).contains(&wx) && (1.0..2.4).contains(&wz)) {
                         c = rgb(60.0, 72.0, 88.0);
@@ -229,8 +229,22 @@ impl World {
             let p = o + d * t_ground;
             return Hit { colour: self.ground_colour(p.x, p.y), t: t_ground, ground: true };
         }
-        Hit { colour: self.sky_colour(d), t: f64::INFINITY, ground: false }
+        Hit { colour: self.sky_colour(&d.normalize()), t: f64::INFINITY, ground: false }
     }
+}
+
+/// Floor as an integer. `f64::floor` is a libm call on baseline x86-64 (no SSE4.1), and the
+/// background tracer calls this several times per pixel.
+#[inline]
+fn ifloor(v: f64) -> i64 {
+    let i = v as i64;
+    i - (v < i as f64) as i64
+}
+
+/// Fractional part in [0, 1) (cheaper than `rem_euclid`, which calls `fmod`).
+#[inline]
+fn frac(v: f64) -> f64 {
+    v - ifloor(v) as f64
 }
 
 /// Slab test: entry distance, the axis and the sign of the face normal hit.
