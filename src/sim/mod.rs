@@ -281,7 +281,7 @@ impl Simulator {
             .iter()
             .map(|&(x, y)| apply(&h0, x, y).dist(apply(&h1, x, y)))
             .fold(0.0, f64::max);
-        if !(span > 0.5) {
+        if span.is_nan() || span <= 0.5 {
             return Vec::new();
         }
         let maps = |fractions: Vec<f64>| -> Vec<Matrix3<f64>> {

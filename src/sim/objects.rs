@@ -428,6 +428,7 @@ impl Shape {
     /// Places the shape at ground point (x, y) facing `heading_rad` (0 = +x, counter-clockwise
     /// seen from above, as the maths has it), with gait phase `phase_rad`. `sun` is the unit
     /// vector towards the sun; shadows are computed when `shadows` is set.
+    #[allow(clippy::too_many_arguments)]
     pub fn pose(
         &self,
         id: u32,

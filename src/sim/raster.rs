@@ -57,7 +57,8 @@ pub fn raster_convex<F: FnMut(usize, usize, f32)>(poly: &[Sv], spans: &[(i32, i3
             }
             prev = v;
         }
-        if !(xl < xr) {
+        // Also skips NaN spans (degenerate edges).
+        if xl.partial_cmp(&xr) != Some(std::cmp::Ordering::Less) {
             continue;
         }
         let (lo, hi) = spans[j as usize];
@@ -476,8 +477,8 @@ impl Layer {
             let (mut mx0, mut my0, mut mx1, mut my1) = (u32::MAX, u32::MAX, 0u32, 0u32);
             for y in y0..=y1 {
                 let row = &self.ids[y * w..(y + 1) * w];
-                for x in x0..=x1 {
-                    if row[x] == s.id {
+                for (x, &id) in row.iter().enumerate().take(x1 + 1).skip(x0) {
+                    if id == s.id {
                         n += 1;
                         sx += x as f64 + 0.5;
                         sy += y as f64 + 0.5;
@@ -506,7 +507,7 @@ mod tests {
     #[test]
     fn adjacent_triangles_cover_a_square_exactly_once() {
         let sv = |x: f32, y: f32| Sv { x, y, iz: 1.0 };
-        let mut count = vec![0u8; 100];
+        let mut count = [0u8; 100];
         let spans = full(10, 10);
         for tri in [[sv(1.0, 1.0), sv(9.0, 1.0), sv(9.0, 9.0)], [sv(1.0, 1.0), sv(9.0, 9.0), sv(1.0, 9.0)]] {
             raster_convex(&tri, &spans, |x, y, _| count[y * 10 + x] += 1);
