@@ -24,6 +24,8 @@ pub struct Sv {
 
 /// Target fisheye sub-triangle edge length, pixels.
 const FISHEYE_EDGE_PX: f64 = 6.0;
+/// Most vertices of one world polygon (shadow hulls of 10-sided cylinders have up to 20).
+const MAX_VERTS: usize = 40;
 /// Pinhole near plane, metres.
 const NEAR_M: f64 = 0.05;
 
@@ -55,7 +57,8 @@ pub fn raster_convex<F: FnMut(usize, usize, f32)>(poly: &[Sv], spans: &[(i32, i3
             }
             prev = v;
         }
-        if !(xl < xr) {
+        // Also skips NaN spans (degenerate edges).
+        if xl.partial_cmp(&xr) != Some(std::cmp::Ordering::Less) {
             continue;
         }
         let (lo, hi) = spans[j as usize];
@@ -109,13 +112,13 @@ impl Projector for PinholeCamera {
     }
 
     fn polygon(&self, world: &[V3], emit: &mut dyn FnMut(&[Sv])) {
-        let mut cam: [V3; 16] = [V3::zeros(); 16];
-        let n = world.len().min(16);
+        let mut cam: [V3; MAX_VERTS] = [V3::zeros(); MAX_VERTS];
+        let n = world.len().min(MAX_VERTS);
         for (c, w) in cam.iter_mut().zip(world) {
             *c = self.to_camera(w);
         }
         // Clip against the near plane (Sutherland–Hodgman, one plane).
-        let mut clipped: [V3; 32] = [V3::zeros(); 32];
+        let mut clipped: [V3; 2 * MAX_VERTS] = [V3::zeros(); 2 * MAX_VERTS];
         let mut m = 0;
         for k in 0..n {
             let (a, b) = (cam[k], cam[(k + 1) % n]);
@@ -133,7 +136,7 @@ impl Projector for PinholeCamera {
         if m < 3 {
             return;
         }
-        let mut out = [Sv::default(); 32];
+        let mut out = [Sv::default(); 2 * MAX_VERTS];
         for k in 0..m {
             let p = self.project_camera(&clipped[k]);
             out[k] = Sv { x: p.x as f32, y: p.y as f32, iz: (1.0 / clipped[k].z) as f32 };
@@ -160,8 +163,8 @@ impl Projector for FisheyeCamera {
     }
 
     fn polygon(&self, world: &[V3], emit: &mut dyn FnMut(&[Sv])) {
-        let n = world.len().min(16);
-        let mut sv = [Sv::default(); 16];
+        let n = world.len().min(MAX_VERTS);
+        let mut sv = [Sv::default(); MAX_VERTS];
         for k in 0..n {
             match self.sv(&world[k]) {
                 Some(s) => sv[k] = s,
@@ -250,7 +253,9 @@ pub struct Layer {
 
 #[inline]
 fn to_u8(c: Colour) -> [u8; 3] {
-    c.map(|v| v.round().clamp(0.0, 255.0) as u8)
+    // `as u8` saturates (and maps NaN to 0); adding 0.5 rounds the non-negative values
+    // without a libm `roundf` call.
+    c.map(|v| (v + 0.5) as u8)
 }
 
 impl Layer {
@@ -322,9 +327,11 @@ impl Layer {
         Layer::new(width, height, vec![(0, width as i32); height])
     }
 
-    /// Ray-traces the static background for a pinhole pose, one ray per pixel, testing each row
-    /// only against the static boxes whose projected bounds reach it.
-    pub fn trace_pinhole_background(&mut self, cam: &PinholeCamera, world: &World) {
+    /// Ray-traces the static background for a pinhole pose, one ray per `block` x `block`
+    /// pixels (1 for still frames; 2 when motion blur will smear the frame anyway), testing each
+    /// row only against the static boxes whose projected bounds reach it.
+    pub fn trace_pinhole_background(&mut self, cam: &PinholeCamera, world: &World, block: usize) {
+        let block = block.max(1);
         let (w, h) = (self.width, self.height);
         let mut rects: Vec<(usize, f64, f64, f64, f64)> = Vec::new();
         for (bi, b) in world.boxes.iter().enumerate() {
@@ -353,25 +360,33 @@ impl Layer {
         }
         let rt = cam.rot.transpose();
         let f = cam.focal_px;
+        // Unnormalised rays d = Rᵀ·((x − cx)/f, (y − cy)/f, 1): their camera z is 1, so the
+        // inverse depth of a hit at parameter t is simply 1/t.
+        let step = rt * V3::new(block as f64 / f, 0.0, 0.0);
         let mut cands: Vec<usize> = Vec::with_capacity(rects.len());
         let mut row_cands: Vec<(usize, f64, f64)> = Vec::with_capacity(rects.len());
-        for j in 0..h {
-            let yc = j as f64 + 0.5;
+        for j0 in (0..h).step_by(block) {
+            let yc = j0 as f64 + block as f64 / 2.0;
             row_cands.clear();
             row_cands.extend(rects.iter().filter(|r| yc >= r.2 && yc <= r.4).map(|r| (r.0, r.1, r.3)));
-            let cy = (yc - cam.center.y) / f;
-            for i in 0..w {
-                let xc = i as f64 + 0.5;
-                let c = V3::new((xc - cam.center.x) / f, cy, 1.0);
-                let len = c.norm();
-                let d = rt * (c / len);
+            let x_first = block as f64 / 2.0;
+            let mut d = rt * V3::new((x_first - cam.center.x) / f, (yc - cam.center.y) / f, 1.0);
+            for i0 in (0..w).step_by(block) {
+                let xc = i0 as f64 + x_first;
                 cands.clear();
                 cands.extend(row_cands.iter().filter(|r| xc >= r.1 && xc <= r.2).map(|r| r.0));
                 let hit = world.trace(&cam.position, &d, &cands);
-                let p = j * w + i;
-                self.bg_iz[p] = if hit.t.is_finite() { (len / hit.t) as f32 } else { 0.0 };
-                self.bg_ground[p] = hit.ground;
-                self.bg[3 * p..3 * p + 3].copy_from_slice(&to_u8(hit.colour));
+                let iz = if hit.t.is_finite() { (1.0 / hit.t) as f32 } else { 0.0 };
+                let c = to_u8(hit.colour);
+                for j in j0..(j0 + block).min(h) {
+                    for i in i0..(i0 + block).min(w) {
+                        let p = j * w + i;
+                        self.bg_iz[p] = iz;
+                        self.bg_ground[p] = hit.ground;
+                        self.bg[3 * p..3 * p + 3].copy_from_slice(&c);
+                    }
+                }
+                d += step;
             }
         }
     }
@@ -462,8 +477,8 @@ impl Layer {
             let (mut mx0, mut my0, mut mx1, mut my1) = (u32::MAX, u32::MAX, 0u32, 0u32);
             for y in y0..=y1 {
                 let row = &self.ids[y * w..(y + 1) * w];
-                for x in x0..=x1 {
-                    if row[x] == s.id {
+                for (x, &id) in row.iter().enumerate().take(x1 + 1).skip(x0) {
+                    if id == s.id {
                         n += 1;
                         sx += x as f64 + 0.5;
                         sy += y as f64 + 0.5;
@@ -492,7 +507,7 @@ mod tests {
     #[test]
     fn adjacent_triangles_cover_a_square_exactly_once() {
         let sv = |x: f32, y: f32| Sv { x, y, iz: 1.0 };
-        let mut count = vec![0u8; 100];
+        let mut count = [0u8; 100];
         let spans = full(10, 10);
         for tri in [[sv(1.0, 1.0), sv(9.0, 1.0), sv(9.0, 9.0)], [sv(1.0, 1.0), sv(9.0, 9.0), sv(1.0, 9.0)]] {
             raster_convex(&tri, &spans, |x, y, _| count[y * 10 + x] += 1);

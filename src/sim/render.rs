@@ -93,7 +93,7 @@ pub fn render_to_dir(scenario: Scenario, opts: &RenderOptions) -> Result<RenderS
     };
     let exposure = scenario.imaging.exposure_s;
     let home = scenario.ptz_home();
-    let mut mech = PtzMechanics::new((&scenario.ptz.dynamics).into(), home, -exposure)?;
+    let mut mech = PtzMechanics::new(scenario.ptz_dynamics(), home, -exposure)?;
     let mut sim = Simulator::new(scenario)?;
     let frames = (opts.seconds * sim.fps()).round().max(0.0) as u64;
     let names = ["omni.avi", "ptz.avi", "truth.jsonl", "omni_gt.txt"].map(|n| dir.join(n));
@@ -116,15 +116,11 @@ pub fn render_to_dir(scenario: Scenario, opts: &RenderOptions) -> Result<RenderS
     let mut next_cmd = 0;
     for _ in 0..frames {
         let t = sim.time_s();
-        let (t_open, t_close) = (t - exposure / 2.0, t + exposure / 2.0);
-        while next_cmd < path.len() && path[next_cmd].t_s <= t_close {
+        while next_cmd < path.len() && path[next_cmd].t_s <= t + exposure / 2.0 {
             mech.command(path[next_cmd].pose, path[next_cmd].t_s);
             next_cmd += 1;
         }
-        mech.advance_to(t_open);
-        let open = mech.pose();
-        mech.advance_to(t_close);
-        let close = mech.pose();
+        let (open, close) = sim.exposure_poses(&mut mech);
         sim.render_omni(&mut omni);
         sim.render_ptz(open, close, &mut ptz);
         omni_avi.write(&omni)?;
@@ -306,7 +302,7 @@ pub fn contact_sheet(scenario: Scenario, path: &Path, max_search_s: f64) -> Resu
     }
     let mut labels = vec![
         ("omni (fisheye 528x480)".to_string(), 8, 22),
-        ("omni + truth boxes: van blue, car green, motorcycle orange, pedestrian magenta".to_string(), ow + 8, 22),
+        ("truth: van blue, car green, moto orange, ped pink".to_string(), ow + 8, 22),
     ];
     for (k, s) in shots.iter().enumerate() {
         labels.push((format!("PTZ {:.1}x: {}", s.zoom, s.class), (k % 2) * tw + 8, oh + (k / 2) * th + 24));
@@ -335,13 +331,17 @@ fn write_with_labels(path: &Path, img: &BgrImage, labels: &[(String, usize, usiz
             .map_err(cv)?;
         }
     }
-    let mut out = BgrImage::new(0, 0);
-    video::mat_to_bgr(&mat, &mut out)
-        .map_err(|reason| SimError::Video(video::VideoError::Write { path: path.to_path_buf(), reason }))?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     }
-    Ok(video::write_bgr(path, &out)?)
+    let name = path.to_string_lossy().into_owned();
+    // Maximum PNG compression: the sheet is committed to the repository.
+    let params = opencv::core::Vector::from_slice(&[opencv::imgcodecs::IMWRITE_PNG_COMPRESSION, 9]);
+    if opencv::imgcodecs::imwrite(&name, &mat, &params).map_err(cv)? {
+        Ok(())
+    } else {
+        Err(SimError::Video(video::VideoError::Write { path: path.to_path_buf(), reason: "OpenCV refused to write it".into() }))
+    }
 }
 
 #[cfg(test)]
