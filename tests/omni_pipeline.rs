@@ -426,9 +426,17 @@ fn abl_site_study() {
             }
         }
     }
-    for &t in &[12.0, 20.0, 25.0] {
+    for &t in &[12.0, 20.0] {
         let p = AblParams { threshold: t, ..AblParams::site() };
         variants.push((format!("site default, threshold {t}"), p));
+    }
+    for (name, cp) in [
+        ("min_area 15", CleanupParams { min_area: 15, ..c }),
+        ("min_area 100", CleanupParams { min_area: 100, ..c }),
+        ("5x5 ellipse", CleanupParams { open_size: 5, close_size: 5, shape: KernelShape::Ellipse, ..c }),
+    ] {
+        let s = seq.score(&AblParams::site(), &cp).unwrap();
+        println!("site default, {name}: raw F {:.4}, cleaned F {:.4} (P {:.4}, R {:.4})", s.raw_f, s.cleaned_f, s.cleaned_precision, s.cleaned_recall);
     }
     println!("| variant | raw F | raw P | raw R | cleaned F | cleaned P | cleaned R |");
     for (name, p) in variants {

@@ -18,8 +18,8 @@
 //!   car never paints itself into the background), optionally removes the global brightness offset
 //!   between frame and background (the median signed difference, so drift and auto-exposure steps
 //!   do not light up the whole frame), and optionally raises the threshold to `noise_k` times the
-//!   measured noise. The parameters of [`AblParams::site`] were chosen by the measurement in
-//!   `tests/omni_pipeline.rs` (`site_parameter_study`), see the README of the omni module.
+//!   measured noise. The parameters of [`AblParams::site`] were chosen by measurement on real
+//!   footage (CDnet highway), see its doc and `abl_site_study` in `tests/omni_pipeline.rs`.
 
 use std::fmt;
 use std::str::FromStr;
@@ -27,6 +27,8 @@ use std::str::FromStr;
 use thiserror::Error;
 
 use crate::image::GrayImage;
+#[cfg(doc)]
+use crate::omni::blobs::CleanupParams;
 
 /// Errors of background subtraction; each names the sizes or the field at fault.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -109,16 +111,36 @@ impl AblParams {
         }
     }
 
-    /// The site defaults, chosen by `site_parameter_study` (tests/omni_pipeline.rs): no ghost
-    /// trail, no false positives under a 0.1 level/frame drift, recall as good as exact mode.
+    /// The site defaults, chosen by measurement: CDnet 2012 highway (real footage, 320x240),
+    /// frames 470..1700 inside the ROI, 85/170 ignored, clean-up = [`CleanupParams::default`]
+    /// (3x3 open + close, min area 40); [`crate::omni::bgs_eval::score_cdnet`] re-runs it and
+    /// `abl_site_study` (tests/omni_pipeline.rs, `--ignored`) prints the whole grid.
+    ///
+    /// | variant (threshold 15)                        | raw F  | cleaned F | cleaned P / R   |
+    /// |-----------------------------------------------|--------|-----------|-----------------|
+    /// | exact (bgslibrary, α 0.05, 8-bit)             | 0.585  | 0.634     | 0.511 / 0.836   |
+    /// | float bg, α 0.05, learn all                   | 0.586  | 0.638     | 0.513 / 0.845   |
+    /// | float, α 0.05, + global offset                | 0.594  | 0.647     | 0.524 / 0.847   |
+    /// | float, α 0.05, α_fg 0.005, offset             | 0.742  | 0.845     | 0.790 / 0.910   |
+    /// | float, α 0.05, α_fg 0, offset                 | 0.781  | 0.894     | 0.872 / 0.917   |
+    /// | float, α 0.02, α_fg 0.002, offset             | 0.767  | 0.889     | 0.863 / 0.917   |
+    /// | float, α 0.02, α_fg 0.002, offset, noise_k 5  | 0.796  | 0.883     | 0.889 / 0.877   |
+    /// | **float, α 0.01, α_fg 0.001, offset** (site)  | 0.762  | **0.896** | 0.875 / 0.919   |
+    /// | float, α 0.01, α_fg 0.001, offset, noise_k 5  | 0.786  | 0.875     | 0.878 / 0.871   |
+    /// | float, α 0.005, α_fg 0.0005, offset           | 0.747  | 0.894     | 0.869 / 0.920   |
+    ///
+    /// Selective update is what matters (+0.25 cleaned F: the ghost trails go); the global offset
+    /// adds a little; the noise-adaptive threshold raises raw F but costs recall after clean-up, so
+    /// it is off. α_fg = 0 scores about the same but would never absorb a stopped vehicle or a
+    /// local lighting change, so foreground keeps a tenth of α.
     pub fn site() -> Self {
         Self {
             mode: AblMode::Site,
-            alpha: 0.02,
+            alpha: 0.01,
             threshold: 15.0,
             alpha_fg: 0.001,
             global_offset: true,
-            noise_k: 5.0,
+            noise_k: 0.0,
         }
     }
 

@@ -230,12 +230,12 @@ impl OpencvBaseline {
         Ok(())
     }
 
-    /// Opening + closing and the labelled components of the raw mask; returns the component
-    /// count (background included, as OpenCV counts).
-    pub fn cleanup_and_label(&mut self) -> Result<i32, BenchError> {
+    /// Opening + closing and the labelled components of `mask`; returns the component count
+    /// (background included, as OpenCV counts).
+    pub fn cleanup_and_label(&mut self, mask: &Mat) -> Result<i32, BenchError> {
         let border = imgproc::morphology_default_border_value()?;
         let anchor = Point::new(-1, -1);
-        imgproc::morphology_ex(&self.mask, &mut self.opened, imgproc::MORPH_OPEN, &self.kernel, anchor, 1, cvcore::BORDER_CONSTANT, border)?;
+        imgproc::morphology_ex(mask, &mut self.opened, imgproc::MORPH_OPEN, &self.kernel, anchor, 1, cvcore::BORDER_CONSTANT, border)?;
         imgproc::morphology_ex(&self.opened, &mut self.cleaned, imgproc::MORPH_CLOSE, &self.kernel, anchor, 1, cvcore::BORDER_CONSTANT, border)?;
         Ok(imgproc::connected_components_with_stats(&self.cleaned, &mut self.labels, &mut self.stats, &mut self.centroids, 8, cvcore::CV_32S)?)
     }
@@ -243,7 +243,10 @@ impl OpencvBaseline {
     /// The whole baseline frame; returns the number of live tracks.
     pub fn process(&mut self, frame: &Mat) -> Result<usize, BenchError> {
         self.abl(frame)?;
-        self.cleanup_and_label()?;
+        let mask = std::mem::take(&mut self.mask);
+        let r = self.cleanup_and_label(&mask);
+        self.mask = mask;
+        r?;
         imgproc::find_contours(&self.cleaned, &mut self.contours, imgproc::RETR_EXTERNAL, imgproc::CHAIN_APPROX_SIMPLE, Point::new(0, 0))?;
         self.dets.clear();
         for c in self.contours.iter() {
