@@ -252,7 +252,13 @@ fn check_against_opencv(mask: &GrayImage, shape: KernelShape, size: usize, min_a
 fn blobs_equal_opencv_on_random_masks() {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     for case in 0..24 {
-        let (w, h) = (rng.gen_range(20..120), rng.gen_range(15..90));
+        // Widths that are and are not multiples of the 64-pixel words.
+        let w = match case {
+            5 => 64,
+            6 => 128,
+            _ => rng.gen_range(20..120),
+        };
+        let h = rng.gen_range(15..90);
         let m = random_mask(&mut rng, w, h);
         let (shape, size) = [(KernelShape::Square, 3), (KernelShape::Ellipse, 3), (KernelShape::Square, 5), (KernelShape::Ellipse, 5)][case % 4];
         let min_area = [1, 10, 40][case % 3];
@@ -446,4 +452,17 @@ fn abl_site_study() {
             s.raw_f, s.raw_precision, s.raw_recall, s.cleaned_f, s.cleaned_precision, s.cleaned_recall
         );
     }
+}
+
+#[test]
+fn bench_run_reports_both_loops_on_528x480() {
+    use hybridcam::omni::bench::{run, BenchOptions};
+    let r = run(&BenchOptions { frames: 20, abl: AblParams::site(), video: None, model: None }).unwrap();
+    assert_eq!((r.width, r.height, r.frames), (528, 480, 20));
+    assert!(r.fps > 0.0 && r.baseline_fps > 0.0);
+    assert!((r.speedup - r.fps / r.baseline_fps).abs() < 1e-9);
+    let staged: f64 = r.stages.values().sum();
+    assert!(staged > 0.0 && staged <= r.ms_per_frame * 1.05, "{r:?}");
+    let json = serde_json::to_value(&r).unwrap();
+    assert!(json["stages"]["abl"].as_f64().is_some(), "{json}");
 }

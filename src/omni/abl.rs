@@ -452,8 +452,10 @@ fn median_signed_diff(px: &[u8], bg: &[f32], w: usize, hist: &mut [u32]) -> f32 
     let mut n = 0u32;
     for (prow, brow) in px.chunks_exact(w).zip(bg.chunks_exact(w)).step_by(STAT_ROW_STEP) {
         for (&i, &b) in prow.iter().zip(brow) {
-            let d = (i as f32 - b).round().clamp(-255.0, 255.0) as i32 + 255;
-            if let Some(h) = hist.get_mut(d as usize) {
+            // Bin k holds d in [k − 255.5, k − 254.5); truncating a positive value is floor, and
+            // avoids a libm `round` call per pixel.
+            let d = (i as f32 - b + 255.5).clamp(0.0, 510.0) as usize;
+            if let Some(h) = hist.get_mut(d) {
                 *h += 1;
                 n += 1;
             }

@@ -6,9 +6,11 @@
 //! `minAreaRect`), which `tests/omni_pipeline.rs` checks on random and real masks.
 //!
 //! - Morphology: erosion/dilation with a square or elliptical structuring element (OpenCV's
-//!   `getStructuringElement` shapes), computed as a horizontal min/max per distinct kernel row span
-//!   followed by a vertical min/max; pixels outside the image are ignored (OpenCV's default border).
-//! - Components: run-length labelling with union–find on runs (8-connectivity). Blobs are listed
+//!   `getStructuringElement` shapes) on the mask packed 64 pixels per word: a horizontal AND/OR of
+//!   shifted words per distinct kernel row span, then a vertical AND/OR over the kernel rows;
+//!   pixels outside the image are neutral (OpenCV's default border).
+//! - Components: runs found with `trailing_zeros` on the packed rows (empty background costs a
+//!   word test per 64 pixels), labelled with union–find on runs (8-connectivity). Blobs are listed
 //!   in raster order of their first pixel (OpenCV's label numbering may differ; the sets agree).
 //! - Geometry: the convex hull of the silhouette's pixel *corners* is built from the leftmost and
 //!   rightmost corner of every pixel level (O(height) per blob, exact in integers), and the
@@ -163,9 +165,15 @@ pub struct BlobExtractor {
     open_k: Kernel,
     close_k: Kernel,
     cleaned: GrayImage,
-    tmp: GrayImage,
-    /// Horizontal min/max rows, one image per distinct kernel span.
-    hbuf: Vec<Vec<u8>>,
+    /// The mask packed 64 pixels per word (bit k of word j = pixel 64j + k), `stride` words a
+    /// row, padding bits 0; `bits` holds the result, `tmp` the intermediate.
+    bits: Vec<u64>,
+    tmp: Vec<u64>,
+    stride: usize,
+    /// Horizontal min/max rows (packed), one image per distinct kernel span.
+    hbuf: Vec<Vec<u64>>,
+    /// One padded source row of the horizontal pass.
+    row: Vec<u64>,
     runs: Vec<Run>,
     parent: Vec<u32>,
     label: Vec<u32>,
@@ -190,8 +198,11 @@ impl BlobExtractor {
             open_k: Kernel::new(params.shape, params.open_size),
             close_k: Kernel::new(params.shape, params.close_size),
             cleaned: GrayImage::new(0, 0),
-            tmp: GrayImage::new(0, 0),
+            bits: Vec::new(),
+            tmp: Vec::new(),
+            stride: 0,
             hbuf: Vec::new(),
+            row: Vec::new(),
             runs: Vec::new(),
             parent: Vec::new(),
             label: Vec::new(),
@@ -222,29 +233,32 @@ impl BlobExtractor {
         if mask.data.len() != w * h {
             return Err(BlobError::BadBuffer { width: w, height: h, len: mask.data.len() });
         }
-        for im in [&mut self.cleaned, &mut self.tmp] {
-            im.width = w;
-            im.height = h;
-            im.data.resize(w * h, 0);
-        }
+        self.cleaned.width = w;
+        self.cleaned.height = h;
+        self.cleaned.data.resize(w * h, 0);
+        let stride = w.div_ceil(64);
+        self.stride = stride;
+        self.bits.resize(stride * h, 0);
+        self.tmp.resize(stride * h, 0);
         let nspan = self.open_k.spans.len().max(self.close_k.spans.len());
         self.hbuf.resize_with(nspan, Vec::new);
         for b in &mut self.hbuf {
-            b.resize(w * h, 0);
+            b.resize(stride * h, 0);
         }
-        // Binarise (any non-zero is foreground) so the result is 0/255 like OpenCV's on 0/255.
-        for (o, &v) in self.cleaned.data.iter_mut().zip(&mask.data) {
-            *o = if v != 0 { 255 } else { 0 };
+        if w == 0 || h == 0 {
+            return Ok(());
         }
-        let (c, t, hb) = (&mut self.cleaned.data, &mut self.tmp.data, &mut self.hbuf);
+        pack(&mask.data, w, stride, &mut self.bits);
+        let (c, t, hb, r) = (&mut self.bits, &mut self.tmp, &mut self.hbuf, &mut self.row);
         if self.params.open_size > 0 {
-            morph::<true>(c, t, w, h, &self.open_k, hb);
-            morph::<false>(t, c, w, h, &self.open_k, hb);
+            morph::<true>(c, t, (w, h), &self.open_k, hb, r);
+            morph::<false>(t, c, (w, h), &self.open_k, hb, r);
         }
         if self.params.close_size > 0 {
-            morph::<false>(c, t, w, h, &self.close_k, hb);
-            morph::<true>(t, c, w, h, &self.close_k, hb);
+            morph::<false>(c, t, (w, h), &self.close_k, hb, r);
+            morph::<true>(t, c, (w, h), &self.close_k, hb, r);
         }
+        unpack(&self.bits, w, stride, &mut self.cleaned.data);
         Ok(())
     }
 
@@ -253,7 +267,7 @@ impl BlobExtractor {
     pub fn label(&mut self) -> &[Blob] {
         let (w, h) = (self.cleaned.width, self.cleaned.height);
         self.find_runs(w, h);
-        self.union_runs(h);
+        self.union_runs();
         self.component_stats();
         self.count = 0;
         let min_area = self.params.min_area as u64;
@@ -288,36 +302,28 @@ impl BlobExtractor {
     fn find_runs(&mut self, w: usize, h: usize) {
         self.runs.clear();
         self.row_start.clear();
-        for (y, row) in self.cleaned.data.chunks_exact(w.max(1)).take(h).enumerate() {
+        let stride = self.stride.max(1);
+        for (y, row) in self.bits.chunks_exact(stride).take(h).enumerate() {
             self.row_start.push(self.runs.len() as u32);
             let mut x = 0usize;
-            while x < w {
-                // Skip background 16 bytes at a time (most of an omni mask is empty).
-                while x + 16 <= w && u128::from_ne_bytes(to16(&row[x..x + 16])) == 0 {
-                    x += 16;
-                }
-                while x < w && row[x] == 0 {
-                    x += 1;
-                }
+            while let Some(x0) = next_bit(row, x, true) {
+                let end = next_bit(row, x0, false).unwrap_or(w).min(w);
+                self.runs.push(Run { y: y as u32, x0: x0 as u32, x1: (end - 1) as u32 });
+                x = end;
                 if x >= w {
                     break;
                 }
-                let x0 = x;
-                while x < w && row[x] != 0 {
-                    x += 1;
-                }
-                self.runs.push(Run { y: y as u32, x0: x0 as u32, x1: (x - 1) as u32 });
             }
         }
         self.row_start.push(self.runs.len() as u32);
     }
 
     /// Union–find over runs: a run joins every run of the previous row it touches 8-connectedly.
-    fn union_runs(&mut self, h: usize) {
+    fn union_runs(&mut self) {
         let n = self.runs.len();
         self.parent.clear();
         self.parent.extend(0..n as u32);
-        for y in 1..h {
+        for y in 1..self.row_start.len().saturating_sub(1) {
             let (p0, p1) = (self.row_start[y - 1] as usize, self.row_start[y] as usize);
             let c1 = self.row_start[y + 1] as usize;
             let mut j = p0;
@@ -436,11 +442,81 @@ impl BlobExtractor {
     }
 }
 
+/// First pixel at or after `from` whose bit is `set` (padding bits are 0, so a search for a
+/// clear bit stops at the row end when the width is not a multiple of 64).
 #[inline]
-fn to16(s: &[u8]) -> [u8; 16] {
-    let mut a = [0u8; 16];
-    a.copy_from_slice(s);
-    a
+fn next_bit(row: &[u64], from: usize, set: bool) -> Option<usize> {
+    let mut j = from / 64;
+    let get = |j: usize| if set { row[j] } else { !row[j] };
+    if j >= row.len() {
+        return None;
+    }
+    let mut word = get(j) & (!0u64 << (from % 64));
+    while word == 0 {
+        j += 1;
+        if j >= row.len() {
+            return None;
+        }
+        word = get(j);
+    }
+    Some(j * 64 + word.trailing_zeros() as usize)
+}
+
+/// Packs non-zero bytes to bits, 8 pixels at a time (SWAR: the high bit of each byte says
+/// "non-zero", a multiply gathers the eight high bits into one byte).
+fn pack(data: &[u8], w: usize, stride: usize, bits: &mut [u64]) {
+    const LO7: u64 = 0x7F7F_7F7F_7F7F_7F7F;
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    const GATHER: u64 = 0x0102_0408_1020_4080;
+    for (row, brow) in data.chunks_exact(w).zip(bits.chunks_exact_mut(stride)) {
+        brow.fill(0);
+        let mut c8 = row.chunks_exact(8);
+        for (k, c) in (&mut c8).enumerate() {
+            let mut a = [0u8; 8];
+            a.copy_from_slice(c);
+            let x = u64::from_le_bytes(a);
+            let hi = ((x & LO7).wrapping_add(LO7) | x) >> 7 & ONES;
+            brow[k / 8] |= (hi.wrapping_mul(GATHER) >> 56) << (8 * (k % 8));
+        }
+        let done = w - c8.remainder().len();
+        for (i, &v) in c8.remainder().iter().enumerate() {
+            let x = done + i;
+            brow[x / 64] |= ((v != 0) as u64) << (x % 64);
+        }
+    }
+}
+
+/// Bits back to 0 / 255 bytes, 8 pixels per table look-up.
+fn unpack(bits: &[u64], w: usize, stride: usize, data: &mut [u8]) {
+    const fn spread() -> [u64; 256] {
+        let mut t = [0u64; 256];
+        let mut b = 0;
+        while b < 256 {
+            let mut k = 0;
+            while k < 8 {
+                if b >> k & 1 == 1 {
+                    t[b] |= 0xFF << (8 * k);
+                }
+                k += 1;
+            }
+            b += 1;
+        }
+        t
+    }
+    static SPREAD: [u64; 256] = spread();
+    for (row, brow) in data.chunks_exact_mut(w).zip(bits.chunks_exact(stride)) {
+        let mut c8 = row.chunks_exact_mut(8);
+        for (k, c) in (&mut c8).enumerate() {
+            let byte = (brow[k / 8] >> (8 * (k % 8))) as u8;
+            c.copy_from_slice(&SPREAD[byte as usize].to_le_bytes());
+        }
+        let rest = c8.into_remainder();
+        let done = w - rest.len();
+        for (i, v) in rest.iter_mut().enumerate() {
+            let x = done + i;
+            *v = if brow[x / 64] >> (x % 64) & 1 == 1 { 255 } else { 0 };
+        }
+    }
 }
 
 fn find(parent: &mut [u32], mut i: u32) -> u32 {
@@ -461,43 +537,71 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
     }
 }
 
-/// Erosion (`MIN = true`) or dilation of `src` into `dst`; `hbuf` holds one horizontal pass per
-/// distinct kernel span. Out-of-image pixels are neutral, as with OpenCV's default border.
-fn morph<const MIN: bool>(src: &[u8], dst: &mut [u8], w: usize, h: usize, k: &Kernel, hbuf: &mut [Vec<u8>]) {
-    let neutral = if MIN { 255u8 } else { 0u8 };
-    let op = |a: u8, b: u8| if MIN { a.min(b) } else { a.max(b) };
+/// `row` shifted so that bit x holds pixel x + off (|off| < 64); pixels outside the row read as
+/// `fill` (all ones for erosion, zeros for dilation). The padding bits of `row` must be `fill`.
+#[inline]
+fn shifted(row: &[u64], j: usize, off: isize, fill: u64) -> u64 {
+    let n = row.len();
+    if off == 0 {
+        return row[j];
+    }
+    let o = off.unsigned_abs() as u32;
+    if off > 0 {
+        let next = if j + 1 < n { row[j + 1] } else { fill };
+        (row[j] >> o) | (next << (64 - o))
+    } else {
+        let prev = if j > 0 { row[j - 1] } else { fill };
+        (row[j] << o) | (prev >> (64 - o))
+    }
+}
+
+/// Erosion (`MIN = true`, AND) or dilation (OR) of packed `src` into `dst`: a horizontal pass
+/// per distinct kernel span into `hbuf`, then a vertical pass over the kernel rows.
+/// Out-of-image pixels are neutral, as with OpenCV's default border; padding bits stay 0.
+fn morph<const MIN: bool>(
+    src: &[u64],
+    dst: &mut [u64],
+    (w, h): (usize, usize),
+    k: &Kernel,
+    hbuf: &mut [Vec<u64>],
+    row: &mut Vec<u64>,
+) {
+    let stride = w.div_ceil(64);
+    let fill = if MIN { !0u64 } else { 0 };
+    let op = |a: u64, b: u64| if MIN { a & b } else { a | b };
+    // Bits of the last word beyond the width.
+    let pad = if w % 64 == 0 { 0 } else { !0u64 << (w % 64) };
+    row.clear();
+    row.resize(stride, 0);
     for (&(a, b), hb) in k.spans.iter().zip(hbuf.iter_mut()) {
-        for (srow, hrow) in src.chunks_exact(w).zip(hb.chunks_exact_mut(w)) {
-            hrow.fill(neutral);
-            for off in a..=b {
-                let o = off.unsigned_abs();
-                if o >= w {
-                    continue;
-                }
-                if off >= 0 {
-                    for (d, &s) in hrow[..w - o].iter_mut().zip(&srow[o..]) {
-                        *d = op(*d, s);
-                    }
-                } else {
-                    for (d, &s) in hrow[o..].iter_mut().zip(&srow[..w - o]) {
-                        *d = op(*d, s);
-                    }
-                }
+        for (srow, hrow) in src.chunks_exact(stride).zip(hb.chunks_exact_mut(stride)) {
+            row.copy_from_slice(srow);
+            if MIN {
+                row[stride - 1] |= pad;
             }
+            for (j, hv) in hrow.iter_mut().enumerate() {
+                let mut v = fill;
+                for off in a..=b {
+                    v = op(v, shifted(row, j, off, fill));
+                }
+                *hv = v;
+            }
+            hrow[stride - 1] &= !pad;
         }
     }
-    for (y, drow) in dst.chunks_exact_mut(w).take(h).enumerate() {
-        drow.fill(neutral);
+    for (y, drow) in dst.chunks_exact_mut(stride).take(h).enumerate() {
+        drow.fill(fill);
         for (&(dy, _, _), &si) in k.rows.iter().zip(&k.row_span) {
             let yy = y as isize + dy;
             if yy < 0 || yy >= h as isize {
                 continue;
             }
-            let start = yy as usize * w;
-            for (d, &s) in drow.iter_mut().zip(&hbuf[si][start..start + w]) {
+            let start = yy as usize * stride;
+            for (d, &s) in drow.iter_mut().zip(&hbuf[si][start..start + stride]) {
                 *d = op(*d, s);
             }
         }
+        drow[stride - 1] &= !pad;
     }
 }
 
