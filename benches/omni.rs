@@ -176,6 +176,14 @@ fn bench_loop(c: &mut Criterion, frames: &[GrayImage], mats: &[Mat]) {
 }
 
 fn omni(c: &mut Criterion) {
+    // The figures `hybridcam bench omni --json` prints, for both ABL modes.
+    for abl in [AblParams::exact(), AblParams::site()] {
+        let opts = hybridcam::omni::bench::BenchOptions { frames: 3000, abl, video: None, model: None };
+        match hybridcam::omni::bench::run(&opts) {
+            Ok(r) => eprintln!("bench::run {}", serde_json::to_string(&r).unwrap_or_default()),
+            Err(e) => eprintln!("bench::run failed: {e}"),
+        }
+    }
     let frames = frames();
     let mats = to_mats(&frames).unwrap();
     bench_abl(c, &frames, &mats);

@@ -172,8 +172,12 @@ pub struct BlobExtractor {
     stride: usize,
     /// Horizontal min/max rows (packed), one image per distinct kernel span.
     hbuf: Vec<Vec<u64>>,
-    /// One padded source row of the horizontal pass.
-    row: Vec<u64>,
+    /// Whether `cleaned` holds the bytes of the current bit planes.
+    bytes_valid: bool,
+    /// Padding bits of a packed row (1 = beyond the width).
+    pad: Vec<u64>,
+    /// Largest |horizontal offset| of the kernels (minimum padding per row).
+    max_off: usize,
     runs: Vec<Run>,
     parent: Vec<u32>,
     label: Vec<u32>,
@@ -193,16 +197,22 @@ pub struct BlobExtractor {
 impl BlobExtractor {
     pub fn new(params: CleanupParams) -> Result<Self, BlobError> {
         params.validate()?;
+        let open_k = Kernel::new(params.shape, params.open_size);
+        let close_k = Kernel::new(params.shape, params.close_size);
         Ok(Self {
             params,
-            open_k: Kernel::new(params.shape, params.open_size),
-            close_k: Kernel::new(params.shape, params.close_size),
             cleaned: GrayImage::new(0, 0),
             bits: Vec::new(),
             tmp: Vec::new(),
             stride: 0,
             hbuf: Vec::new(),
-            row: Vec::new(),
+            bytes_valid: false,
+            pad: Vec::new(),
+            max_off: [&open_k, &close_k]
+                .iter()
+                .flat_map(|k| k.spans.iter().map(|&(a, b)| a.unsigned_abs().max(b.unsigned_abs())))
+                .max()
+                .unwrap_or(0),
             runs: Vec::new(),
             parent: Vec::new(),
             label: Vec::new(),
@@ -214,6 +224,8 @@ impl BlobExtractor {
             pool: Vec::new(),
             count: 0,
             components: 0,
+            open_k,
+            close_k,
         })
     }
 
@@ -236,8 +248,20 @@ impl BlobExtractor {
         self.cleaned.width = w;
         self.cleaned.height = h;
         self.cleaned.data.resize(w * h, 0);
-        let stride = w.div_ceil(64);
+        // Room for the widest kernel offset in every row's padding (see `morph`).
+        let stride = (w + self.max_off).div_ceil(64);
         self.stride = stride;
+        self.pad.clear();
+        self.pad.extend((0..stride).map(|j| {
+            let lo = j * 64;
+            if lo >= w {
+                !0u64
+            } else if lo + 64 <= w {
+                0
+            } else {
+                !0u64 << (w - lo)
+            }
+        }));
         self.bits.resize(stride * h, 0);
         self.tmp.resize(stride * h, 0);
         let nspan = self.open_k.spans.len().max(self.close_k.spans.len());
@@ -249,16 +273,16 @@ impl BlobExtractor {
             return Ok(());
         }
         pack(&mask.data, w, stride, &mut self.bits);
-        let (c, t, hb, r) = (&mut self.bits, &mut self.tmp, &mut self.hbuf, &mut self.row);
+        let (c, t, hb, pad) = (&mut self.bits, &mut self.tmp, &mut self.hbuf, &self.pad);
         if self.params.open_size > 0 {
-            morph::<true>(c, t, (w, h), &self.open_k, hb, r);
-            morph::<false>(t, c, (w, h), &self.open_k, hb, r);
+            morph::<true>(c, t, (stride, h), &self.open_k, hb, pad);
+            morph::<false>(t, c, (stride, h), &self.open_k, hb, pad);
         }
         if self.params.close_size > 0 {
-            morph::<false>(c, t, (w, h), &self.close_k, hb, r);
-            morph::<true>(t, c, (w, h), &self.close_k, hb, r);
+            morph::<false>(c, t, (stride, h), &self.close_k, hb, pad);
+            morph::<true>(t, c, (stride, h), &self.close_k, hb, pad);
         }
-        unpack(&self.bits, w, stride, &mut self.cleaned.data);
+        self.bytes_valid = false;
         Ok(())
     }
 
@@ -284,8 +308,17 @@ impl BlobExtractor {
         &self.pool[..self.count]
     }
 
-    /// The cleaned mask of the last frame (after the area filter once [`BlobExtractor::label`] ran).
-    pub fn cleaned_mask(&self) -> &GrayImage {
+    /// The cleaned mask of the last frame as 0 / 255 bytes (after the area filter once
+    /// [`BlobExtractor::label`] ran). Unpacked from the bit planes on the first call per frame,
+    /// so a loop that never looks at it does not pay for it.
+    pub fn cleaned_mask(&mut self) -> &GrayImage {
+        if !self.bytes_valid {
+            let (w, s) = (self.cleaned.width, self.stride);
+            if w > 0 && s > 0 {
+                unpack(&self.bits, w, s, &mut self.cleaned.data);
+            }
+            self.bytes_valid = true;
+        }
         &self.cleaned
     }
 
@@ -432,13 +465,14 @@ impl BlobExtractor {
     }
 
     fn erase_small(&mut self, min_area: u64) {
-        let w = self.cleaned.width;
+        let stride = self.stride;
         for (run, &lab) in self.runs.iter().zip(&self.label) {
             if self.stats[lab as usize].area < min_area {
-                let start = run.y as usize * w;
-                self.cleaned.data[start + run.x0 as usize..=start + run.x1 as usize].fill(0);
+                let row = &mut self.bits[run.y as usize * stride..(run.y as usize + 1) * stride];
+                clear_bits(row, run.x0 as usize, run.x1 as usize + 1);
             }
         }
+        self.bytes_valid = false;
     }
 }
 
@@ -468,21 +502,44 @@ fn pack(data: &[u8], w: usize, stride: usize, bits: &mut [u64]) {
     const LO7: u64 = 0x7F7F_7F7F_7F7F_7F7F;
     const ONES: u64 = 0x0101_0101_0101_0101;
     const GATHER: u64 = 0x0102_0408_1020_4080;
+    let gather8 = |c: &[u8]| {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(c);
+        let x = u64::from_le_bytes(a);
+        (((x & LO7).wrapping_add(LO7) | x) >> 7 & ONES).wrapping_mul(GATHER) >> 56
+    };
     for (row, brow) in data.chunks_exact(w).zip(bits.chunks_exact_mut(stride)) {
         brow.fill(0);
-        let mut c8 = row.chunks_exact(8);
-        for (k, c) in (&mut c8).enumerate() {
-            let mut a = [0u8; 8];
-            a.copy_from_slice(c);
-            let x = u64::from_le_bytes(a);
-            let hi = ((x & LO7).wrapping_add(LO7) | x) >> 7 & ONES;
-            brow[k / 8] |= (hi.wrapping_mul(GATHER) >> 56) << (8 * (k % 8));
+        let mut c64 = row.chunks_exact(64);
+        // One word per 64 pixels, accumulated in a register (no store-to-load chain).
+        for (word, c) in brow.iter_mut().zip(&mut c64) {
+            let mut v = 0u64;
+            for (i, c8) in c.chunks_exact(8).enumerate() {
+                v |= gather8(c8) << (8 * i);
+            }
+            *word = v;
         }
-        let done = w - c8.remainder().len();
-        for (i, &v) in c8.remainder().iter().enumerate() {
-            let x = done + i;
-            brow[x / 64] |= ((v != 0) as u64) << (x % 64);
+        let rest = c64.remainder();
+        let done = w - rest.len();
+        let mut v = 0u64;
+        for (i, &p) in rest.iter().enumerate() {
+            v |= ((p != 0) as u64) << i;
         }
+        if !rest.is_empty() {
+            brow[done / 64] = v;
+        }
+    }
+}
+
+/// Clears pixels `x0..x1` of a packed row.
+fn clear_bits(row: &mut [u64], x0: usize, x1: usize) {
+    let mut x = x0;
+    while x < x1 {
+        let (j, b) = (x / 64, x % 64);
+        let n = (64 - b).min(x1 - x);
+        let m = if n == 64 { !0u64 } else { ((1u64 << n) - 1) << b };
+        row[j] &= !m;
+        x += n;
     }
 }
 
@@ -537,71 +594,82 @@ fn union(parent: &mut [u32], a: u32, b: u32) {
     }
 }
 
-/// `row` shifted so that bit x holds pixel x + off (|off| < 64); pixels outside the row read as
-/// `fill` (all ones for erosion, zeros for dilation). The padding bits of `row` must be `fill`.
-#[inline]
-fn shifted(row: &[u64], j: usize, off: isize, fill: u64) -> u64 {
-    let n = row.len();
-    if off == 0 {
-        return row[j];
-    }
-    let o = off.unsigned_abs() as u32;
-    if off > 0 {
-        let next = if j + 1 < n { row[j + 1] } else { fill };
-        (row[j] >> o) | (next << (64 - o))
-    } else {
-        let prev = if j > 0 { row[j - 1] } else { fill };
-        (row[j] << o) | (prev >> (64 - o))
-    }
-}
-
-/// Erosion (`MIN = true`, AND) or dilation (OR) of packed `src` into `dst`: a horizontal pass
-/// per distinct kernel span into `hbuf`, then a vertical pass over the kernel rows.
-/// Out-of-image pixels are neutral, as with OpenCV's default border; padding bits stay 0.
+/// Erosion (`MIN = true`, AND) or dilation (OR) of packed `src` into `dst`.
+///
+/// The image is treated as one long bit string: every row ends in at least `max |offset|`
+/// padding bits, so a horizontal shift never carries a real pixel into another row; setting the
+/// padding to the neutral value first makes out-of-image pixels neutral (OpenCV's default
+/// border). Each pass is a single loop over all words (no per-pixel work, vectorisable): one
+/// horizontal AND/OR of shifted words per distinct kernel span, then a vertical AND/OR of whole
+/// row ranges per kernel row. `pad` marks the padding bits of a row; they are 0 on return.
 fn morph<const MIN: bool>(
-    src: &[u64],
+    src: &mut [u64],
     dst: &mut [u64],
-    (w, h): (usize, usize),
+    (stride, h): (usize, usize),
     k: &Kernel,
     hbuf: &mut [Vec<u64>],
-    row: &mut Vec<u64>,
+    pad: &[u64],
 ) {
-    let stride = w.div_ceil(64);
     let fill = if MIN { !0u64 } else { 0 };
     let op = |a: u64, b: u64| if MIN { a & b } else { a | b };
-    // Bits of the last word beyond the width.
-    let pad = if w % 64 == 0 { 0 } else { !0u64 << (w % 64) };
-    row.clear();
-    row.resize(stride, 0);
-    for (&(a, b), hb) in k.spans.iter().zip(hbuf.iter_mut()) {
-        for (srow, hrow) in src.chunks_exact(stride).zip(hb.chunks_exact_mut(stride)) {
-            row.copy_from_slice(srow);
-            if MIN {
-                row[stride - 1] |= pad;
+    let n = stride * h;
+    if MIN {
+        for row in src.chunks_exact_mut(stride) {
+            for (v, &p) in row.iter_mut().zip(pad) {
+                *v |= p;
             }
-            for (j, hv) in hrow.iter_mut().enumerate() {
-                let mut v = fill;
-                for off in a..=b {
-                    v = op(v, shifted(row, j, off, fill));
-                }
-                *hv = v;
-            }
-            hrow[stride - 1] &= !pad;
         }
     }
-    for (y, drow) in dst.chunks_exact_mut(stride).take(h).enumerate() {
-        drow.fill(fill);
-        for (&(dy, _, _), &si) in k.rows.iter().zip(&k.row_span) {
-            let yy = y as isize + dy;
-            if yy < 0 || yy >= h as isize {
-                continue;
-            }
-            let start = yy as usize * stride;
-            for (d, &s) in drow.iter_mut().zip(&hbuf[si][start..start + stride]) {
-                *d = op(*d, s);
+    for (&(a, b), hb) in k.spans.iter().zip(hbuf.iter_mut()) {
+        let hb = &mut hb[..n];
+        hb.fill(fill);
+        for off in a..=b {
+            let o = off.unsigned_abs() as u32;
+            if off == 0 {
+                for (d, &s) in hb.iter_mut().zip(&src[..n]) {
+                    *d = op(*d, s);
+                }
+            } else if off > 0 {
+                // Bit x of the result = pixel x + o.
+                for ((d, &s), &nx) in hb[..n - 1].iter_mut().zip(&src[..n - 1]).zip(&src[1..n]) {
+                    *d = op(*d, (s >> o) | (nx << (64 - o)));
+                }
+                hb[n - 1] = op(hb[n - 1], (src[n - 1] >> o) | (fill << (64 - o)));
+            } else {
+                // Bit x of the result = pixel x − o.
+                for ((d, &s), &pv) in hb[1..].iter_mut().zip(&src[1..n]).zip(&src[..n - 1]) {
+                    *d = op(*d, (s << o) | (pv >> (64 - o)));
+                }
+                hb[0] = op(hb[0], (src[0] << o) | (fill >> (64 - o)));
             }
         }
-        drow[stride - 1] &= !pad;
+    }
+    if MIN {
+        for row in src.chunks_exact_mut(stride) {
+            for (v, &p) in row.iter_mut().zip(pad) {
+                *v &= !p;
+            }
+        }
+    }
+    let dst = &mut dst[..n];
+    dst.fill(fill);
+    for (&(dy, _, _), &si) in k.rows.iter().zip(&k.row_span) {
+        // Output rows y with y + dy inside the image.
+        let y0 = (-dy).max(0) as usize;
+        let y1 = (h as isize - dy).clamp(0, h as isize) as usize;
+        if y0 >= y1 {
+            continue;
+        }
+        let s0 = (y0 as isize + dy) as usize * stride;
+        let len = (y1 - y0) * stride;
+        for (d, &s) in dst[y0 * stride..y0 * stride + len].iter_mut().zip(&hbuf[si][s0..s0 + len]) {
+            *d = op(*d, s);
+        }
+    }
+    for row in dst.chunks_exact_mut(stride) {
+        for (v, &p) in row.iter_mut().zip(pad) {
+            *v &= !p;
+        }
     }
 }
 

@@ -260,8 +260,9 @@ impl<'m> OmniPipeline<'m> {
         &self.raw
     }
 
-    /// The last frame's mask after opening, closing and the area filter.
-    pub fn cleaned_mask(&self) -> &GrayImage {
+    /// The last frame's mask after opening, closing and the area filter (unpacked to bytes on
+    /// the first call per frame, hence `&mut`).
+    pub fn cleaned_mask(&mut self) -> &GrayImage {
         self.blobs.cleaned_mask()
     }
 
