@@ -96,6 +96,13 @@ pub struct AblParams {
     /// Site: effective threshold = max(threshold, noise_k · σ), σ the measured noise of `I − B`;
     /// 0 disables.
     pub noise_k: f64,
+    /// Site: a pixel foreground for more than this many frames in a row is taken into the
+    /// background at once (0 disables). Selective update alone never absorbs a *ghost* — the
+    /// road revealed where an object stood in the first frame, or where a parked car left — so
+    /// such blobs would live for `1/alpha_fg` frames; no moving road user covers one pixel for
+    /// seconds, so a few seconds is safe (a stopped vehicle joins the background after that time,
+    /// as it should).
+    pub absorb_after_frames: u32,
 }
 
 impl AblParams {
@@ -108,6 +115,7 @@ impl AblParams {
             alpha_fg: 0.05,
             global_offset: false,
             noise_k: 0.0,
+            absorb_after_frames: 0,
         }
     }
 
@@ -141,6 +149,7 @@ impl AblParams {
             alpha_fg: 0.001,
             global_offset: true,
             noise_k: 0.0,
+            absorb_after_frames: 75,
         }
     }
 
@@ -206,7 +215,8 @@ enum Model {
     /// Not seeded yet (no frame seen).
     Empty,
     Exact { bg: Vec<u8> },
-    Site { bg: Vec<f32> },
+    /// `age`: consecutive foreground frames per pixel (for ghost absorption).
+    Site { bg: Vec<f32>, age: Vec<u16> },
 }
 
 /// The ABL background subtractor. Buffers are allocated on the first frame only.
@@ -279,7 +289,7 @@ impl Abl {
         match &self.model {
             Model::Empty => out.data.fill(0),
             Model::Exact { bg } => out.data.copy_from_slice(bg),
-            Model::Site { bg } => {
+            Model::Site { bg, .. } => {
                 for (o, b) in out.data.iter_mut().zip(bg) {
                     *o = b.round().clamp(0.0, 255.0) as u8;
                 }
@@ -319,7 +329,7 @@ impl Abl {
                         learn_exact(&self.lut, px, &mut bg);
                         Model::Exact { bg }
                     }
-                    AblMode::Site => Model::Site { bg: px.iter().map(|&v| v as f32).collect() },
+                    AblMode::Site => Model::Site { bg: px.iter().map(|&v| v as f32).collect(), age: vec![0; px.len()] },
                 };
                 mask.data.fill(0);
             }
@@ -333,7 +343,7 @@ impl Abl {
                     learn_exact(&self.lut, px, bg);
                 }
             }
-            Model::Site { bg } => {
+            Model::Site { bg, age } => {
                 let p = &self.params;
                 let offset = if p.global_offset { median_signed_diff(px, bg, w, &mut self.hist) } else { 0.0 };
                 let mut t = p.threshold as f32;
@@ -344,6 +354,9 @@ impl Abl {
                 self.last_offset = offset;
                 self.last_threshold = t;
                 site_step(px, bg, offset, t, p.alpha as f32, p.alpha_fg as f32, &mut mask.data);
+                if p.absorb_after_frames > 0 {
+                    absorb_ghosts(px, bg, age, p.absorb_after_frames.min(u16::MAX as u32 - 1) as u16, &mask.data);
+                }
             }
         }
         Ok(())
@@ -440,6 +453,21 @@ fn site_step(px: &[u8], bg: &mut [f32], offset: f32, t: f32, a_bg: f32, a_fg: f3
         *m = if fg { 255 } else { 0 };
         let a = if fg { a_fg } else { a_bg };
         *b = bb + a * d;
+    }
+}
+
+/// Counts consecutive foreground frames per pixel and resets the background of pixels that have
+/// been foreground for longer than `after` frames to the current frame (ghost absorption).
+fn absorb_ghosts(px: &[u8], bg: &mut [f32], age: &mut [u16], after: u16, mask: &[u8]) {
+    for (((a, b), &i), &m) in age.iter_mut().zip(bg.iter_mut()).zip(px).zip(mask) {
+        if m == 0 {
+            *a = 0;
+        } else if *a >= after {
+            *b = i as f32;
+            *a = 0;
+        } else {
+            *a += 1;
+        }
     }
 }
 
@@ -585,6 +613,29 @@ mod tests {
         let mut p = AblParams::exact();
         p.threshold = 15.5;
         assert!(Abl::new(p).is_err());
+    }
+
+    #[test]
+    fn site_mode_absorbs_a_first_frame_ghost_after_the_set_time() {
+        let empty = GrayImage { width: 16, height: 8, data: vec![100; 128] };
+        let mut with_object = empty.clone();
+        for x in 4..8 {
+            with_object.set(x, 3, 200);
+        }
+        let fg = |abl: &mut Abl, f: &GrayImage| {
+            let mut m = GrayImage::new(0, 0);
+            abl.apply(f, &mut m).unwrap();
+            m.data.iter().filter(|&&v| v == 255).count()
+        };
+        let mut kept = Abl::new(AblParams { absorb_after_frames: 0, ..AblParams::site() }).unwrap();
+        let mut absorbing = Abl::new(AblParams { absorb_after_frames: 10, ..AblParams::site() }).unwrap();
+        fg(&mut kept, &with_object);
+        fg(&mut absorbing, &with_object);
+        for frame in 1..=30 {
+            let (a, b) = (fg(&mut kept, &empty), fg(&mut absorbing, &empty));
+            assert_eq!(a, 4, "without absorption the ghost stays (frame {frame})");
+            assert_eq!(b, if frame <= 11 { 4 } else { 0 }, "frame {frame}");
+        }
     }
 
     #[test]

@@ -326,7 +326,7 @@ impl Default for Imaging {
             shadows: true,
             shadow_factor: 0.6,
             sun_azimuth_deg: 200.0,
-            sun_elevation_deg: 50.0,
+            sun_elevation_deg: 70.0,
             ambient: 0.45,
         }
     }
