@@ -5,8 +5,8 @@ DEMO_OUT ?= out/demo
 
 .PHONY: demo test deps bench eval model
 HYBRIDCAM = $(CARGO) run --release --quiet --bin hybridcam --
-TRAIN_SEEDS ?= 1,2,3,4
-TEST_SEEDS ?= 101,102,103,104
+TRAIN_SEEDS ?= 1,2,3,4,5,6
+TEST_SEEDS ?= 101,102,103,104,105,106
 DATA_SECONDS ?= 300
 deps:
 	@scripts/install-deps.sh

@@ -86,6 +86,15 @@ pub enum ScoreCommand {
         #[arg(long, default_value = "site")]
         abl: AblMode,
     },
+    /// F-measure of mask files (`detect --raw-masks-out/--masks-out`) against a CDnet sequence.
+    Masks {
+        /// The CDnet sequence directory.
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Directory of `%06d.png` masks (frame index from 0).
+        #[arg(long)]
+        masks: PathBuf,
+    },
     /// MOTA / IDF1 of a MOT Challenge text file against ground truth.
     Mot {
         #[arg(long)]
@@ -292,6 +301,10 @@ pub fn score(cmd: ScoreCommand) -> anyhow::Result<()> {
         ScoreCommand::Bgs { dataset, abl } => {
             let s = score_cdnet(&dataset, &AblParams::for_mode(abl), &CleanupParams::default())?;
             print_json(&json!({ "dataset": dataset.display().to_string(), "abl": abl.to_string(), "scores": s }))
+        }
+        ScoreCommand::Masks { dataset, masks } => {
+            let s = hybridcam::omni::bgs_eval::CdnetSequence::load(&dataset)?.score_mask_files(&masks)?;
+            print_json(&json!({ "dataset": dataset.display().to_string(), "masks": masks.display().to_string(), "scores": s }))
         }
         ScoreCommand::Mot { gt, hyp } => print_json(&score_mot_files(&gt, &hyp)?),
     }

@@ -162,6 +162,32 @@ impl CdnetSequence {
     }
 }
 
+/// F-measure figures of masks written to files (e.g. by `hybridcam detect --masks-out`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MaskFileScores {
+    pub frames_scored: usize,
+    pub f_measure: f64,
+    pub precision: f64,
+    pub recall: f64,
+}
+
+impl CdnetSequence {
+    /// Scores the masks `masks_dir/%06d.png` (0-based frame index) of the scored frames.
+    pub fn score_mask_files(&self, masks_dir: &Path) -> Result<MaskFileScores, BgsEvalError> {
+        let mut c = MaskCounts::default();
+        for (j, truth) in self.truth.iter().enumerate() {
+            let k = self.first_scored + j;
+            let path = masks_dir.join(format!("{k:06}.png"));
+            let mask = read_gray(&path)?;
+            if mask.data.len() != truth.len() {
+                return Err(layout(&path, format!("is {}x{}, the ground truth has {} pixels", mask.width, mask.height, truth.len())));
+            }
+            count(&mask.data, truth, &mut c);
+        }
+        Ok(MaskFileScores { frames_scored: self.truth.len(), f_measure: c.f_measure(), precision: c.precision(), recall: c.recall() })
+    }
+}
+
 fn count(mask: &[u8], truth: &[u8], c: &mut MaskCounts) {
     let mut n = [[0u64; 3]; 2];
     for (&m, &t) in mask.iter().zip(truth) {
