@@ -21,7 +21,7 @@ fn training_set(n: usize) -> Vec<KnnSample> {
         .map(|i| {
             let (a, e, h) = [(2600.0, 0.55, 0.55), (1500.0, 0.55, 0.45), (260.0, 0.35, 0.8), (180.0, 0.6, 2.2)][i % 4];
             KnnSample {
-                features: [a * rng.gen_range(0.6..1.5), e + rng.gen_range(-0.1..0.1), h * rng.gen_range(0.8..1.2)],
+                features: [a * rng.gen_range(0.6..1.5), e + rng.gen_range(-0.1..0.1), h * rng.gen_range(0.8..1.2), rng.gen_range(100.0..220.0)],
                 class: ObjectClass::ALL[i % 4],
             }
         })
@@ -46,7 +46,7 @@ fn blob() -> Blob {
 }
 
 /// The naive baseline: every distance into a vector, full sort, vote (ties to the nearest).
-fn brute_force_knn(points: &[[f64; 3]], classes: &[ObjectClass], q: [f64; 3], k: usize) -> ObjectClass {
+fn brute_force_knn(points: &[[f64; 4]], classes: &[ObjectClass], q: [f64; 4], k: usize) -> ObjectClass {
     let mut d: Vec<(f64, usize)> =
         points.iter().enumerate().map(|(i, p)| ((0..3).map(|j| (p[j] - q[j]).powi(2)).sum::<f64>(), i)).collect();
     d.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -65,7 +65,7 @@ fn knn(c: &mut Criterion) {
         let model = KnnModel::train(&set, 5, HwMode::Radial).unwrap();
         let index = model.index().unwrap();
         let norm = *model.normalisation();
-        let points: Vec<[f64; 3]> = set.iter().map(|s| norm.apply(s.features)).collect();
+        let points: Vec<[f64; 4]> = set.iter().map(|s| norm.apply(s.features)).collect();
         let classes: Vec<ObjectClass> = set.iter().map(|s| s.class).collect();
         let b = blob();
         let mut g = c.benchmark_group(format!("omni_blob_features_knn_n{n}"));

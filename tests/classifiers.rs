@@ -37,6 +37,7 @@ fn omni_samples(seed: u64, objects_per_class: u64) -> Vec<OmniSample> {
                     elongation: elong + rng.gen_range(-0.05..0.05),
                     hw_image: hw_r * rng.gen_range(0.6..1.6),
                     hw_radial: hw_r,
+                    radius_px: rng.gen_range(120.0..200.0),
                     bbox: Rect::new(100.0, 100.0, 30.0, 20.0),
                 });
             }

@@ -292,8 +292,8 @@ fn tiny_model() -> KnnModel {
     let mut s = Vec::new();
     for k in 0..10 {
         let d = k as f64;
-        s.push(KnnSample { features: [60.0 + d, 0.6, 2.0], class: ObjectClass::Pedestrian });
-        s.push(KnnSample { features: [380.0 + 5.0 * d, 0.5, 0.5], class: ObjectClass::Car });
+        s.push(KnnSample { features: [60.0 + d, 0.6, 2.0, 150.0], class: ObjectClass::Pedestrian });
+        s.push(KnnSample { features: [380.0 + 5.0 * d, 0.5, 0.5, 150.0], class: ObjectClass::Car });
     }
     KnnModel::train(&s, 5, HwMode::ImageAxes).unwrap()
 }

@@ -6,15 +6,15 @@
 //! UTF-8 text, one header line then one sample (one blob of one object in one frame) per line,
 //! comma-separated, no quoting:
 //! ```text
-//! class,seed,object_id,frame,theta_deg,area,elongation,hw_image,hw_radial,bbox_x,bbox_y,bbox_w,bbox_h
-//! car,42,17,311,-12.5,812,0.41,0.52,0.47,201,133,38,22
+//! class,seed,object_id,frame,theta_deg,area,elongation,hw_image,hw_radial,radius_px,bbox_x,bbox_y,bbox_w,bbox_h
+//! car,42,17,311,-12.5,812,0.41,0.52,0.47,181.2,201,133,38,22
 //! ```
 //! - `class`: van, car, motorcycle or pedestrian (the true class).
 //! - `seed`: the scenario seed the sample came from (lets a split keep runs apart).
 //! - `object_id`: ground-truth object id (simulator) or track id; unique within a seed.
 //! - `frame`: omni frame index (from 0); orders an object's samples for the vote.
 //! - `theta_deg`: the track's θ (DESIGN §2) in that frame.
-//! - `area`, `elongation`, `hw_image`, `hw_radial`: the shape features
+//! - `area`, `elongation`, `hw_image`, `hw_radial`, `radius_px`: the features
 //!   ([`crate::classify::features`]) — both H/W variants, so either [`HwMode`] can be trained
 //!   and compared from one file.
 //! - `bbox_*`: the blob's upright bounding rectangle in omni pixels (pixel-edge coordinates).
@@ -36,7 +36,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The column names in the order [`write_omni_csv`] writes them.
-pub const OMNI_CSV_COLUMNS: [&str; 13] = [
+pub const OMNI_CSV_COLUMNS: [&str; 14] = [
     "class",
     "seed",
     "object_id",
@@ -46,6 +46,7 @@ pub const OMNI_CSV_COLUMNS: [&str; 13] = [
     "elongation",
     "hw_image",
     "hw_radial",
+    "radius_px",
     "bbox_x",
     "bbox_y",
     "bbox_w",
@@ -64,17 +65,19 @@ pub struct OmniSample {
     pub elongation: f64,
     pub hw_image: f64,
     pub hw_radial: f64,
+    /// Distance of the blob centroid from the fisheye centre, px.
+    pub radius_px: f64,
     pub bbox: Rect,
 }
 
 impl OmniSample {
     /// The kNN feature vector with the H/W of `mode`.
-    pub fn features(&self, mode: HwMode) -> [f64; 3] {
+    pub fn features(&self, mode: HwMode) -> [f64; 4] {
         let hw = match mode {
             HwMode::ImageAxes => self.hw_image,
             HwMode::Radial => self.hw_radial,
         };
-        [self.area, self.elongation, hw]
+        [self.area, self.elongation, hw, self.radius_px]
     }
 
     /// As a kNN training sample.
@@ -102,7 +105,7 @@ pub fn write_omni_csv(path: &Path, samples: &[OmniSample]) -> Result<(), Classif
         // `{}` on f64 prints the shortest text that parses back to the same value.
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             s.class,
             s.seed,
             s.object_id,
@@ -112,6 +115,7 @@ pub fn write_omni_csv(path: &Path, samples: &[OmniSample]) -> Result<(), Classif
             s.elongation,
             s.hw_image,
             s.hw_radial,
+            s.radius_px,
             s.bbox.x,
             s.bbox.y,
             s.bbox.w,
@@ -183,7 +187,8 @@ pub fn parse_omni_csv(path: &Path, text: &str) -> Result<Vec<OmniSample>, Classi
             elongation: num(6)?,
             hw_image: num(7)?,
             hw_radial: num(8)?,
-            bbox: Rect::new(num(9)?, num(10)?, num(11)?, num(12)?),
+            radius_px: num(9)?,
+            bbox: Rect::new(num(10)?, num(11)?, num(12)?, num(13)?),
         });
     }
     Ok(out)
@@ -402,6 +407,7 @@ mod tests {
             frame: id * 3,
             theta_deg: -12.5,
             area,
+            radius_px: 150.0,
             elongation: 0.25,
             hw_image: hw,
             hw_radial: hw * 1.5,
@@ -431,7 +437,7 @@ mod tests {
     #[test]
     fn csv_errors_name_file_line_and_column() {
         let p = Path::new("omni.csv");
-        let row = "car,1,5,10,0,1,0.1,0.5,0.5,0,0,4,4";
+        let row = "car,1,5,10,0,1,0.1,0.5,0.5,100,0,0,4,4";
         let body = |rows: &str| format!("{}\n{rows}", omni_csv_header());
         let e = parse_omni_csv(p, &body(&format!("{row}\n\n{}\n", row.replacen(",1,0.1", ",x,0.1", 1)))).unwrap_err();
         assert_eq!(e.to_string().split(": ").take(2).collect::<Vec<_>>(), ["omni.csv:4", "column \"area\""]);
@@ -439,10 +445,10 @@ mod tests {
         assert!(e.contains("omni.csv:2") && e.contains("\"class\"") && e.contains("truck"), "{e}");
         let e = parse_omni_csv(p, &body(&row.replacen(",5,", ",-5,", 1))).unwrap_err().to_string();
         assert!(e.contains("object_id"), "{e}");
-        let e = parse_omni_csv(p, &body(&row.replacen("0.5,0,0", "inf,0,0", 1))).unwrap_err().to_string();
+        let e = parse_omni_csv(p, &body(&row.replacen("0.5,100,", "inf,100,", 1))).unwrap_err().to_string();
         assert!(e.contains("hw_radial") && e.contains("not finite"), "{e}");
         let e = parse_omni_csv(p, &body("car,1,0.1\n")).unwrap_err().to_string();
-        assert!(e.contains("3 fields, expected 13"), "{e}");
+        assert!(e.contains("3 fields, expected 14"), "{e}");
         let e = parse_omni_csv(p, "class,area\n").unwrap_err().to_string();
         assert!(e.contains("omni.csv:1") && e.contains("\"seed\"") && e.contains("missing"), "{e}");
         let e = parse_omni_csv(p, &omni_csv_header().replace("hw_image", "hw_imag")).unwrap_err().to_string();

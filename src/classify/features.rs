@@ -29,7 +29,10 @@ impl HwMode {
     }
 }
 
-/// The three kNN features of a blob, in the order the kNN model stores them.
+/// The kNN features of a blob, in the order the kNN model stores them: the paper's three shape
+/// features plus where the blob is. In a fisheye image the apparent size of an object depends on
+/// its distance from the image centre (a van in the far lane covers the pixels of a car in the
+/// near lane), so `radius` lets the vote compare objects with samples seen at a similar place.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ShapeFeatures {
     /// Pixel count of the silhouette.
@@ -38,12 +41,14 @@ pub struct ShapeFeatures {
     pub elongation: f64,
     /// Height / width ratio (see [`HwMode`]).
     pub hw: f64,
+    /// Distance of the blob's centroid from the fisheye centre, px.
+    pub radius: f64,
 }
 
 impl ShapeFeatures {
-    /// `[area, elongation, hw]` — the kNN feature vector.
-    pub fn to_array(self) -> [f64; 3] {
-        [self.area, self.elongation, self.hw]
+    /// `[area, elongation, hw, radius]` — the kNN feature vector.
+    pub fn to_array(self) -> [f64; 4] {
+        [self.area, self.elongation, self.hw, self.radius]
     }
 }
 
@@ -60,7 +65,8 @@ pub fn shape_features(blob: &Blob, fisheye_center: Point2, mode: HwMode) -> Shap
         HwMode::ImageAxes => (blob.bbox.h, blob.bbox.w),
         HwMode::Radial => radial_extents(blob, fisheye_center),
     };
-    ShapeFeatures { area: blob.area as f64, elongation, hw: h.max(0.0) / w.max(1.0) }
+    let radius = blob.centroid.dist(fisheye_center);
+    ShapeFeatures { area: blob.area as f64, elongation, hw: h.max(0.0) / w.max(1.0), radius }
 }
 
 /// (radial extent, tangential extent) of the blob's hull; image axes (bbox) when the hull is

@@ -11,9 +11,9 @@
 //!
 //! # Model file (JSON)
 //! ```json
-//! { "format": "hybridcam-knn", "version": 1, "k": 5, "hw_mode": "radial",
-//!   "normalisation": { "area": "log", "mean": [m0, m1, m2], "std": [s0, s1, s2] },
-//!   "samples": [ { "features": [area, elongation, hw], "class": "car" }, ... ] }
+//! { "format": "hybridcam-knn", "version": 2, "k": 5, "hw_mode": "radial",
+//!   "normalisation": { "area": "log", "mean": [m0, m1, m2, m3], "std": [s0, s1, s2, s3] },
+//!   "samples": [ { "features": [area, elongation, hw, radius_px], "class": "car" }, ... ] }
 //! ```
 //! `samples` hold raw (un-normalised) features; `normalisation` maps them (and queries) to the
 //! space the distances are measured in.
@@ -30,9 +30,9 @@ use std::path::Path;
 /// The `format` tag of a kNN model file.
 pub const KNN_FORMAT: &str = "hybridcam-knn";
 /// The model-file version this build writes and reads.
-pub const KNN_VERSION: u32 = 1;
+pub const KNN_VERSION: u32 = 2;
 /// Number of features per sample.
-pub const KNN_FEATURES: usize = 3;
+pub const KNN_FEATURES: usize = 4;
 
 /// One labelled training sample: raw `[area, elongation, hw]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -365,7 +365,7 @@ mod tests {
     use ObjectClass::*;
 
     fn s(a: f64, e: f64, h: f64, class: ObjectClass) -> KnnSample {
-        KnnSample { features: [a, e, h], class }
+        KnnSample { features: [a, e, h, 0.0], class }
     }
 
     /// Linear area so hand-worked distances are plain.
@@ -388,9 +388,9 @@ mod tests {
         ];
         let m = lin(&set, 5);
         let q = m.norm.mean[0] * 0.0 + 1.6; // raw feature
-        let (c, v) = m.predict([q, 0.0, 0.0]);
+        let (c, v) = m.predict([q, 0.0, 0.0, 0.0]);
         assert_eq!((c, v), (Car, [2, 3, 0, 0]));
-        assert_eq!(m.index().unwrap().predict([q, 0.0, 0.0]), (Car, [2, 3, 0, 0]));
+        assert_eq!(m.index().unwrap().predict([q, 0.0, 0.0, 0.0]), (Car, [2, 3, 0, 0]));
     }
 
     #[test]
@@ -398,11 +398,11 @@ mod tests {
         // k = 4, two cars and two vans; the nearest is a van → van; then move the query.
         let set = [s(0.0, 0.0, 0.0, Car), s(1.0, 0.0, 0.0, Car), s(2.0, 0.0, 0.0, Van), s(3.0, 0.0, 0.0, Van)];
         let m = lin(&set, 4);
-        assert_eq!(m.predict([2.2, 0.0, 0.0]), (Van, [2, 2, 0, 0]));
-        assert_eq!(m.predict([0.8, 0.0, 0.0]), (Car, [2, 2, 0, 0]));
+        assert_eq!(m.predict([2.2, 0.0, 0.0, 0.0]), (Van, [2, 2, 0, 0]));
+        assert_eq!(m.predict([0.8, 0.0, 0.0, 0.0]), (Car, [2, 2, 0, 0]));
         // A three-way tie with k = 3: the single nearest wins.
         let set3 = [s(0.0, 0.0, 0.0, Car), s(5.0, 0.0, 0.0, Motorcycle), s(9.0, 0.0, 0.0, Pedestrian)];
-        assert_eq!(lin(&set3, 3).predict([6.0, 0.0, 0.0]).0, Motorcycle);
+        assert_eq!(lin(&set3, 3).predict([6.0, 0.0, 0.0, 0.0]).0, Motorcycle);
     }
 
     #[test]
@@ -418,11 +418,11 @@ mod tests {
             s(50.0, 0.0, 0.0, Motorcycle),
         ];
         let m = lin(&set, 5);
-        let q = [0.1, 0.0, 0.0]; // order: ped 0.1, van 0.9, car 2.1, car 2.9, van 4.1
+        let q = [0.1, 0.0, 0.0, 0.0]; // order: ped 0.1, van 0.9, car 2.1, car 2.9, van 4.1
         assert_eq!(m.predict(q), (Van, [2, 2, 0, 1]));
         assert_eq!(m.index().unwrap().predict(q), (Van, [2, 2, 0, 1]));
         // Move the query so the nearer car comes before the nearer van.
-        let q = [-0.8, 0.0, 0.0]; // ped 0.8, van 1.8, car 1.2, van 3.2, car 3.8
+        let q = [-0.8, 0.0, 0.0, 0.0]; // ped 0.8, van 1.8, car 1.2, van 3.2, car 3.8
         assert_eq!(m.predict(q), (Car, [2, 2, 0, 1]));
         assert_eq!(m.index().unwrap().predict(q), (Car, [2, 2, 0, 1]));
         // No tie: 3 of 5 win even when the nearest is another class.
@@ -433,7 +433,7 @@ mod tests {
             s(1.2, 0.0, 0.0, Car),
             s(1.3, 0.0, 0.0, Van),
         ];
-        assert_eq!(lin(&set, 5).predict([0.0, 0.0, 0.0]), (Car, [2, 3, 0, 0]));
+        assert_eq!(lin(&set, 5).predict([0.0, 0.0, 0.0, 0.0]), (Car, [2, 3, 0, 0]));
     }
 
     #[test]
@@ -450,7 +450,7 @@ mod tests {
         let m = KnnModel::train(&set, 5, HwMode::Radial).unwrap();
         let ix = m.index().unwrap();
         for _ in 0..500 {
-            let q = [rng.gen_range(40.0..4000.0), rng.gen_range(0.0..1.0), rng.gen_range(0.2..3.0)];
+            let q = [rng.gen_range(40.0..4000.0), rng.gen_range(0.0..1.0), rng.gen_range(0.2..3.0), rng.gen_range(0.0..240.0)];
             assert_eq!(m.predict(q), ix.predict(q), "{q:?}");
         }
     }
@@ -458,7 +458,7 @@ mod tests {
     #[test]
     fn k_larger_than_the_set_uses_all_samples() {
         let set = [s(0.0, 0.0, 0.0, Car), s(1.0, 0.0, 0.0, Van), s(2.0, 0.0, 0.0, Van)];
-        assert_eq!(lin(&set, 5).predict([0.0, 0.0, 0.0]), (Van, [2, 1, 0, 0]));
+        assert_eq!(lin(&set, 5).predict([0.0, 0.0, 0.0, 0.0]), (Van, [2, 1, 0, 0]));
     }
 
     #[test]
@@ -476,14 +476,14 @@ mod tests {
         assert!((n.mean[0] - 1075.0).abs() < 1e-9 && (n.mean[1] - 0.5).abs() < 1e-12);
         assert!((n.std[1] - 0.4).abs() < 1e-12, "{:?}", n.std);
         assert_eq!(n.std[2], 1.0, "a constant feature gets std 1");
-        assert_eq!(m.predict([1100.0, 0.85, 1.0]).0, Pedestrian);
-        assert_eq!(m.predict([1050.0, 0.15, 1.0]).0, Car);
+        assert_eq!(m.predict([1100.0, 0.85, 1.0, 0.0]).0, Pedestrian);
+        assert_eq!(m.predict([1050.0, 0.15, 1.0, 0.0]).0, Car);
         // Log area: mean of ln(area).
         let lg = KnnModel::train(&set, 5, HwMode::Radial).unwrap();
         let want = set.iter().map(|x| x.features[0].ln()).sum::<f64>() / set.len() as f64;
         assert!((lg.normalisation().mean[0] - want).abs() < 1e-12);
         // Non-finite queries do not panic.
-        let _ = lg.predict([f64::NAN, f64::INFINITY, 0.0]);
+        let _ = lg.predict([f64::NAN, f64::INFINITY, 0.0, 0.0]);
     }
 
     #[test]
@@ -516,12 +516,12 @@ mod tests {
         assert!(e.contains("knn.json") && e.contains("corrupt"), "{e}");
         let e = err(&text.replace("hybridcam-knn", "hybridcam-svm"));
         assert!(e.contains("format is \"hybridcam-svm\""), "{e}");
-        let e = err(&text.replace("\"version\": 1", "\"version\": 7"));
+        let e = err(&text.replace("\"version\": 2", "\"version\": 7"));
         assert!(e.contains("version 7"), "{e}");
         let e = err(&text.replace("\"car\"", "\"truck\""));
         assert!(e.contains("samples[0]") && e.contains("truck"), "{e}");
         let e = err(&text.replacen("100.0,", "100.0, 1.0,", 1));
-        assert!(e.contains("samples[0] has 4 features, expected 3"), "{e}");
+        assert!(e.contains("samples[0] has 5 features, expected 4"), "{e}");
         let e = err(&text.replacen("100.0", "NaN", 1));
         assert!(e.contains("knn.json"), "{e}"); // JSON has no NaN: a parse error naming the file
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -532,7 +532,7 @@ mod tests {
         k0["k"] = serde_json::json!(0);
         assert!(err(&k0.to_string()).contains("k is 0"));
         let mut std0 = v;
-        std0["normalisation"]["std"] = serde_json::json!([1.0, 0.0, 1.0]);
+        std0["normalisation"]["std"] = serde_json::json!([1.0, 0.0, 1.0, 1.0]);
         assert!(err(&std0.to_string()).contains("std"));
         let missing = KnnModel::load(&dir.path().join("nope.json")).unwrap_err().to_string();
         assert!(missing.contains("nope.json"), "{missing}");

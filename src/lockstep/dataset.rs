@@ -112,6 +112,7 @@ pub fn extract_omni_samples(
                     elongation: img.elongation,
                     hw_image: img.hw,
                     hw_radial: rad.hw,
+                    radius_px: img.radius,
                     bbox: blob.bbox,
                 });
                 summary.samples_per_class[o.class.index()] += 1;

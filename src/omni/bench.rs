@@ -154,6 +154,7 @@ pub fn synthetic_model(hw_mode: HwMode) -> Result<KnnModel, ClassifyError> {
                 mean[0] * rng.gen_range(0.7..1.3),
                 (mean[1] + rng.gen_range(-0.1..0.1f64)).clamp(0.0, 0.99),
                 mean[2] * rng.gen_range(0.8..1.2),
+                150.0 * rng.gen_range(0.5..1.5),
             ];
             samples.push(KnnSample { features, class });
         }
