@@ -214,7 +214,7 @@ impl KnnModel {
             if Some(i) == skip {
                 continue;
             }
-            let d = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+            let d: f64 = p.iter().zip(q).map(|(a, b)| (a - b) * (a - b)).sum();
             if best.len() == k && best.last().is_some_and(|&(w, _)| d >= w) {
                 continue;
             }
