@@ -9,8 +9,8 @@
 //! background model starts from a frame full of traffic, as on a real site at start-up); a
 //! ground-truth box less than 30 % visible, under 40 px², or with fewer visible pixels than 1.5x the
 //! loop's `min_area` is *don't care*; an object *crossed*
-//! the region when it was seen inside it (|θ| ≤ half-angle) and is outside it (or gone) at the
-//! end of the run — objects still inside at the end cannot have been classified yet.
+//! the region when it was seen inside it (|θ| ≤ half-angle, and not don't care there) and is
+//! outside it (or gone) at the end of the run — objects still inside at the end cannot have been classified yet.
 
 use super::{frames_for, omni_config_for, LockstepError};
 use crate::class::ObjectClass;
@@ -113,7 +113,12 @@ pub fn evaluate_omni(
             for o in &truth.objects {
                 let Some(bbox) = o.omni_bbox else { continue };
                 let id = o.id as u64;
-                let inside = o.omni_theta_deg.is_some_and(|t| t.abs() <= region) && o.visible_fraction >= params.score.min_visible_fraction;
+                // Inside = in the region and scorable there (not don't care): an object too small
+                // or too hidden for the loop to see is not expected to be classified or counted.
+                let inside = o.omni_theta_deg.is_some_and(|t| t.abs() <= region)
+                    && o.visible_fraction >= score_cfg.min_visible_fraction
+                    && o.omni_pixels >= score_cfg.min_pixels
+                    && bbox.area() >= score_cfg.min_area_px;
                 let entry = objects.entry(id).or_insert((o.class, false));
                 entry.1 |= inside;
                 inside_at_end.insert(id, inside);
