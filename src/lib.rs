@@ -17,9 +17,12 @@
 //! - Errors: one documented error enum per module that can fail (`thiserror`); `anyhow` only in
 //!   `main.rs`.
 
+pub mod app;
 pub mod class;
 pub mod classify;
 pub mod clock;
+pub mod config;
+pub mod dashboard;
 pub mod driver;
 pub mod eval;
 pub mod geom;

@@ -3,6 +3,7 @@
 mod common;
 mod lut;
 mod omni;
+mod serve;
 mod sim;
 
 use clap::{Parser, Subcommand};
@@ -79,6 +80,8 @@ pub enum Command {
     /// Build or check the omni-pixel → pan/tilt lookup table.
     #[command(subcommand)]
     Lut(lut::LutCommand),
+    /// Run the live service with its web dashboard (on the simulated site by default).
+    Serve(serve::ServeArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -110,5 +113,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(BenchCommand::Omni { frames, omni, video, json }) => omni::bench_omni(frames, &omni, video.as_deref(), json),
         Command::Score(c) => omni::score(c),
         Command::Lut(c) => lut::run(c),
+        Command::Serve(a) => serve::run(a),
     }
 }

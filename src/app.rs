@@ -1,0 +1,858 @@
+//! The running service: starts the camera loops on their own threads, the JPEG encoders and the
+//! web server, and owns shutdown (DESIGN §1).
+//!
+//! Threads (all CPU-bound work stays off the async executor):
+//! - **omni** — the pacer. On the simulated site it owns one [`Simulator`] and renders the omni
+//!   camera; at [`Pacing::RealTime`] the simulated time follows the wall clock (frames it could not
+//!   render in time are stepped over and counted as dropped), at [`Pacing::Lockstep`] it runs as
+//!   fast as it can with no sleeping (tests). It runs the [`OmniPipeline`], matches tracks to the
+//!   ground truth, keeps the classification [`Journal`], publishes an [`OmniSnapshot`] per frame and
+//!   hands every omni result to the PTZ actor through a bounded queue it never waits on.
+//! - **ptz** — the actor: the only owner of the [`PtzDriver`]. It runs the [`Scheduler`], executes
+//!   operator commands from the bounded `mpsc`, renders the PTZ camera from the driver's mechanics
+//!   and publishes a [`PtzSnapshot`]. It has its *own* `Simulator` of the same scenario: the
+//!   simulator is deterministic, so both copies hold the same world at the same frame index, and
+//!   neither camera ever waits for a lock the other holds while rendering (two cameras, one world,
+//!   no shared mutable state but the PTZ mechanics the driver shares with the renderer).
+//! - **omni-jpeg / ptz-jpeg** — encode the latest frame with OpenCV, only while someone watches and
+//!   at most once per frame; a busy encoder makes the loop skip a frame, never wait.
+//!
+//! Where the PTZ loop (`crate::ptz::pipeline`: MOG2 + HOG/SVM, lead, zoom law) plugs in:
+//! [`PtzActor::steer`] is the seam. Until then it aims at the served track's centroid through the
+//! LUT (or, on the simulated site without a LUT file, the simulator's own geometry — a documented
+//! fallback that a real site does not have), zooms by the zoom law while following, and ends a
+//! classify job when its object leaves the region.
+
+use crate::class::ObjectClass;
+use crate::classify::knn::KnnModel;
+use crate::clock::SimClock;
+use crate::config::{Config, PtzConfig};
+use crate::dashboard::hub::{
+    self, Camera, ClassRecord, CommandError, DriverView, HubEvent, Jpeg, Journal, LoopHealth, ManualHold, Metrics,
+    OmniGeometry, OmniSnapshot, PtzCommand, PtzMode, PtzRequest, PtzSnapshot, TrackView, WebSettings,
+};
+use crate::driver::sim::{DynamicsError, PtzMechanics, SimPtzDriver};
+use crate::driver::{DriverError, PtzDriver, PtzPose};
+use crate::geom::{Point2, Rect};
+use crate::image::BgrImage;
+use crate::lockstep::omni_config_for;
+use crate::mapping::lut::{Lookup, Lut};
+use crate::mapping::zoom::ZoomLaw;
+use crate::omni::pipeline::{OmniError, OmniEvent, OmniFrame, OmniPipeline, StageTimes};
+use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerError};
+use crate::sim::camera::{FisheyeCamera, PtzRig};
+use crate::sim::scenario::Scenario;
+use crate::sim::{SimError, Simulator};
+use crate::track::tracker::TrackState;
+use axum::body::Bytes;
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{self as std_mpsc, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use thiserror::Error;
+use tokio::sync::{broadcast, mpsc, watch};
+
+/// Omni results queued for the PTZ actor before the omni loop starts dropping them.
+const PTZ_QUEUE: usize = 64;
+/// Skipped jobs shown on the dashboard.
+const SKIPPED_SHOWN: usize = 8;
+/// Frames per health window (fps and stage latencies are means over it).
+const HEALTH_WINDOW: u64 = 25;
+
+/// Errors of starting or running the service.
+#[derive(Debug, Error)]
+pub enum AppError {
+    #[error("simulated site: {0}")]
+    Sim(#[from] SimError),
+    #[error("omni loop: {0}")]
+    Omni(#[from] OmniError),
+    #[error("PTZ scheduler: {0}")]
+    Scheduler(#[from] SchedulerError),
+    #[error("PTZ dynamics: {0}")]
+    Dynamics(#[from] DynamicsError),
+    #[error("PTZ driver at start-up: {0}")]
+    Driver(#[from] DriverError),
+    #[error("thread {name}: {reason}")]
+    Thread { name: &'static str, reason: String },
+    #[error("web server on {addr}: {source}")]
+    Bind {
+        addr: std::net::SocketAddr,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("web server: {0}")]
+    Serve(std::io::Error),
+}
+
+/// How simulated time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pacing {
+    /// Simulated time follows the wall clock (the live service).
+    RealTime,
+    /// One frame after the other as fast as possible, no sleeping; stops after `frames` if given.
+    Lockstep { frames: Option<u64> },
+}
+
+/// What the service runs on: the simulated site with its models.
+pub struct Site {
+    pub scenario: Scenario,
+    pub model: KnnModel,
+    /// `None`: point commands use the simulator's geometry.
+    pub lut: Option<Lut>,
+}
+
+/// What [`App::join`] reports.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShutdownReport {
+    pub omni_frames: u64,
+    pub ptz_frames: u64,
+    /// The PTZ accepted the home command on the way out.
+    pub ptz_homed: bool,
+}
+
+/// A running service (without the web server: [`serve`] adds it).
+pub struct App {
+    hub: hub::Hub,
+    stop: Arc<AtomicBool>,
+    omni: Option<JoinHandle<Result<u64, AppError>>>,
+    ptz: Option<JoinHandle<Result<(u64, bool), AppError>>>,
+    encoders: Vec<JoinHandle<()>>,
+}
+
+fn spawn<T: Send + 'static>(name: &'static str, f: impl FnOnce() -> T + Send + 'static) -> Result<JoinHandle<T>, AppError> {
+    std::thread::Builder::new()
+        .name(name.to_string())
+        .spawn(f)
+        .map_err(|e| AppError::Thread { name, reason: e.to_string() })
+}
+
+impl App {
+    /// Starts the loops and encoders. Fails (before any thread starts) on an invalid scenario,
+    /// model or scheduler configuration.
+    pub fn start(cfg: &Config, site: Site, pacing: Pacing) -> Result<App, AppError> {
+        let web = WebSettings {
+            recordings: cfg.site.recordings.clone(),
+            token: cfg.server.token.clone(),
+            max_body_bytes: cfg.server.max_body_bytes,
+        };
+        let (p, hub) = hub::hub(web);
+        let stop = Arc::new(AtomicBool::new(false));
+
+        let omni_sim = Simulator::new(site.scenario.clone())?;
+        let ptz_sim = Simulator::new(site.scenario)?;
+        let omni_cfg = omni_config_for(&omni_sim);
+        // Fail now, not on the thread, if the model or config is unusable.
+        OmniPipeline::new(omni_cfg, &site.model)?;
+        let scheduler = Scheduler::new(cfg.ptz.scheduler)?;
+        let clock = SimClock::new(0.0);
+        let driver = SimPtzDriver::builder(clock.clone())
+            .dynamics(ptz_sim.scenario().ptz_dynamics())
+            .home(ptz_sim.ptz_home())
+            .build()?;
+        let mech = driver.mechanics_handle();
+        let aim = match site.lut {
+            Some(lut) => Aim::Lut(lut),
+            None => Aim::SimGeometry { omni: ptz_sim.omni_camera().clone(), rig: ptz_sim.ptz_rig().clone() },
+        };
+
+        let (omni_enc_tx, omni_enc_rx) = std_mpsc::sync_channel::<(u64, BgrImage)>(1);
+        let (ptz_enc_tx, ptz_enc_rx) = std_mpsc::sync_channel::<(u64, BgrImage)>(1);
+        let (to_ptz, from_omni) = std_mpsc::sync_channel::<OmniMsg>(PTZ_QUEUE);
+        let stream = cfg.stream.clone();
+        let mut encoders = Vec::new();
+        for (cam, rx, tx, max_w) in [
+            (Camera::Omni, omni_enc_rx, p.omni_jpeg, usize::MAX),
+            (Camera::Ptz, ptz_enc_rx, p.ptz_jpeg, stream.ptz_max_width),
+        ] {
+            let metrics = Arc::clone(&p.metrics);
+            let q = stream.jpeg_quality;
+            let name = if cam == Camera::Omni { "omni-jpeg" } else { "ptz-jpeg" };
+            encoders.push(spawn(name, move || encoder(cam, rx, tx, q, max_w, &metrics))?);
+        }
+
+        let geometry = OmniGeometry {
+            width: omni_sim.scenario().omni.width as usize,
+            height: omni_sim.scenario().omni.height as usize,
+            center: omni_cfg.center,
+            road_normal_deg: omni_cfg.road_normal_deg,
+            region_half_deg: omni_cfg.region_half_deg,
+            circle_radius_px: omni_sim.omni_camera().circle_radius_px(),
+        };
+        let omni_out = OmniOut {
+            snapshot: p.omni,
+            journal: p.journal,
+            events: p.events.clone(),
+            encoder: omni_enc_tx,
+            to_ptz,
+            metrics: Arc::clone(&p.metrics),
+        };
+        let model = site.model;
+        let stop_o = Arc::clone(&stop);
+        let omni = spawn("omni", move || omni_loop(omni_sim, &model, omni_cfg, geometry, pacing, &stop_o, omni_out))?;
+
+        let actor = PtzActor {
+            driver: Box::new(driver),
+            clock,
+            camera: SimPtzCamera { sim: ptz_sim, mech, buf: BgrImage::new(0, 0) },
+            scheduler,
+            zoom_law: aim.zoom_law(),
+            aim,
+            cfg: cfg.ptz.clone(),
+            zoom_follow: cfg.ptz.zoom_follow,
+            manual: None,
+            tracks: Vec::new(),
+            t_s: 0.0,
+            frame: 0,
+            skipped: VecDeque::new(),
+            skipped_total: 0,
+            moves: 0,
+            commanded: None,
+            last_job: Job::Idle,
+            driver_view: DriverView { ok: true, ..Default::default() },
+            status: None,
+            health: HealthMeter::new(),
+            events: p.events,
+            snapshot: p.ptz,
+            encoder: ptz_enc_tx,
+            metrics: Arc::clone(&p.metrics),
+        };
+        let commands = p.commands;
+        let ptz = spawn("ptz", move || actor.run(from_omni, commands))?;
+        Ok(App { hub, stop, omni: Some(omni), ptz: Some(ptz), encoders })
+    }
+
+    /// The channels the web server reads.
+    pub fn hub(&self) -> hub::Hub {
+        self.hub.clone()
+    }
+
+    /// Asks the loops to stop (they finish their frame; the PTZ then goes home).
+    pub fn request_stop(&self) {
+        self.stop.store(true, Ordering::Release);
+    }
+
+    /// A handle that stops the loops from anywhere.
+    pub fn stopper(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.stop)
+    }
+
+    /// Waits for the loops to end (after [`App::request_stop`], or at the end of a lockstep run).
+    pub fn join(mut self) -> Result<ShutdownReport, AppError> {
+        let joined = |name: &'static str| move |e: Box<dyn std::any::Any + Send>| AppError::Thread {
+            name,
+            reason: e.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| e.downcast_ref::<String>().cloned()).unwrap_or_else(|| "panicked".into()),
+        };
+        let omni_frames = match self.omni.take() {
+            Some(h) => h.join().map_err(joined("omni"))??,
+            None => 0,
+        };
+        let (ptz_frames, ptz_homed) = match self.ptz.take() {
+            Some(h) => h.join().map_err(joined("ptz"))??,
+            None => (0, false),
+        };
+        for h in self.encoders.drain(..) {
+            h.join().map_err(joined("encoder"))?;
+        }
+        Ok(ShutdownReport { omni_frames, ptz_frames, ptz_homed })
+    }
+}
+
+impl Drop for App {
+    fn drop(&mut self) {
+        self.request_stop();
+    }
+}
+
+/// Runs the whole service until `shutdown` resolves: loops, encoders and the web server on
+/// `cfg.server.bind` (port 0 picks a free one; `on_bound` is told the address). Then stops the
+/// loops, which ends every stream, lets the server drain, and homes the PTZ.
+pub async fn serve(
+    cfg: &Config,
+    site: Site,
+    pacing: Pacing,
+    on_bound: impl FnOnce(std::net::SocketAddr),
+    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
+) -> Result<ShutdownReport, AppError> {
+    let listener = tokio::net::TcpListener::bind(cfg.server.bind)
+        .await
+        .map_err(|source| AppError::Bind { addr: cfg.server.bind, source })?;
+    let addr = listener.local_addr().map_err(|source| AppError::Bind { addr: cfg.server.bind, source })?;
+    let app = App::start(cfg, site, pacing)?;
+    let router = crate::dashboard::router(app.hub());
+    on_bound(addr);
+    let stopper = app.stopper();
+    let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();
+    let graceful = async move {
+        shutdown.await;
+        tracing::info!("shutting down: stopping the loops, homing the PTZ");
+        stopper.store(true, Ordering::Release);
+        let _ = done_tx.send(());
+    };
+    let server = axum::serve(listener, router).with_graceful_shutdown(graceful);
+    // Streams end once the loops are gone; a client that still holds a connection after that gets
+    // 5 s before the server stops waiting for it.
+    let result = tokio::select! {
+        r = server => r.map_err(AppError::Serve),
+        _ = async { let _ = done_rx.await; tokio::time::sleep(Duration::from_secs(5)).await } => Ok(()),
+    };
+    app.request_stop();
+    let report = tokio::task::spawn_blocking(move || app.join())
+        .await
+        .map_err(|e| AppError::Thread { name: "join", reason: e.to_string() })??;
+    result?;
+    Ok(report)
+}
+
+/// Where the omni loop publishes.
+struct OmniOut {
+    snapshot: watch::Sender<Arc<OmniSnapshot>>,
+    journal: watch::Sender<Arc<Journal>>,
+    events: broadcast::Sender<HubEvent>,
+    encoder: SyncSender<(u64, BgrImage)>,
+    to_ptz: SyncSender<OmniMsg>,
+    metrics: Arc<Metrics>,
+}
+
+/// One omni result for the PTZ actor.
+struct OmniMsg {
+    frame: u64,
+    t_s: f64,
+    omni: OmniFrame,
+}
+
+/// Frames per second and mean stage times over a sliding window of frames.
+struct HealthMeter {
+    window_start: Instant,
+    window_frames: u64,
+    sums: BTreeMap<&'static str, u64>,
+    health: LoopHealth,
+}
+
+impl HealthMeter {
+    fn new() -> Self {
+        Self { window_start: Instant::now(), window_frames: 0, sums: BTreeMap::new(), health: LoopHealth::default() }
+    }
+
+    /// Adds one processed frame with its stage times (ns).
+    fn frame(&mut self, stages: &[(&'static str, u64)]) {
+        for &(k, ns) in stages {
+            *self.sums.entry(k).or_default() += ns;
+        }
+        self.window_frames += 1;
+        self.health.frames += 1;
+        if self.window_frames >= HEALTH_WINDOW {
+            let secs = self.window_start.elapsed().as_secs_f64().max(1e-9);
+            self.health.fps = self.window_frames as f64 / secs;
+            let n = self.window_frames as f64;
+            self.health.stage_ms = self.sums.iter().map(|(k, ns)| (*k, *ns as f64 / n / 1e6)).collect();
+            self.sums.clear();
+            self.window_frames = 0;
+            self.window_start = Instant::now();
+        }
+    }
+}
+
+/// Per-stage deltas of the omni pipeline between two frames.
+fn stage_deltas(now: &StageTimes, before: &StageTimes) -> [(&'static str, u64); 6] {
+    [
+        ("gray", now.gray_ns - before.gray_ns),
+        ("abl", now.abl_ns - before.abl_ns),
+        ("cleanup", now.cleanup_ns - before.cleanup_ns),
+        ("blobs", now.blobs_ns - before.blobs_ns),
+        ("tracker", now.tracker_ns - before.tracker_ns),
+        ("classify", now.classify_ns - before.classify_ns),
+    ]
+}
+
+/// Sleeps until `deadline` in short slices so a stop request is seen within 50 ms.
+fn sleep_until(deadline: Instant, stop: &AtomicBool) {
+    loop {
+        let now = Instant::now();
+        if now >= deadline || stop.load(Ordering::Acquire) {
+            return;
+        }
+        std::thread::sleep((deadline - now).min(Duration::from_millis(50)));
+    }
+}
+
+/// The ground-truth object a track box covers best (IoU ≥ 0.2).
+fn truth_match(bbox: &Rect, objects: &[crate::sim::truth::ObjectTruth]) -> Option<ObjectClass> {
+    objects
+        .iter()
+        .filter_map(|o| o.omni_bbox.map(|b| (bbox.iou(&b), o.class)))
+        .filter(|(iou, _)| *iou >= 0.2)
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, c)| c)
+}
+
+fn omni_loop(
+    mut sim: Simulator,
+    model: &KnnModel,
+    cfg: crate::omni::pipeline::OmniConfig,
+    geometry: OmniGeometry,
+    pacing: Pacing,
+    stop: &AtomicBool,
+    out: OmniOut,
+) -> Result<u64, AppError> {
+    let mut pipeline = OmniPipeline::new(cfg, model)?;
+    let fps = sim.fps();
+    let period = Duration::from_secs_f64(1.0 / fps);
+    let start = Instant::now();
+    let mut img = BgrImage::new(0, 0);
+    let mut next: u64 = 0;
+    let mut dropped: u64 = 0;
+    let mut errors: u64 = 0;
+    let mut meter = HealthMeter::new();
+    let mut journal = Journal::default();
+    let mut truth_of: HashMap<u64, ObjectClass> = HashMap::new();
+    let mut processed = 0u64;
+    loop {
+        if stop.load(Ordering::Acquire) {
+            break;
+        }
+        match pacing {
+            Pacing::RealTime => {
+                let due = (start.elapsed().as_secs_f64() * fps).floor() as u64;
+                if due > next {
+                    dropped += due - next;
+                    next = due;
+                } else {
+                    sleep_until(start + period.mul_f64(next as f64), stop);
+                }
+            }
+            Pacing::Lockstep { frames: Some(n) } if processed >= n => break,
+            Pacing::Lockstep { .. } => {}
+        }
+        while sim.frame_index() < next {
+            sim.step();
+        }
+        let t_s = sim.time_s();
+        let t0 = Instant::now();
+        sim.render_omni(&mut img);
+        let render_ns = t0.elapsed().as_nanos() as u64;
+        let before = *pipeline.stage_times();
+        let frame = match pipeline.process_bgr(&img) {
+            Ok(f) => f.clone(),
+            Err(e) => {
+                errors += 1;
+                tracing::error!("omni frame {next}: {e}");
+                next += 1;
+                continue;
+            }
+        };
+        let t1 = Instant::now();
+        let truth = sim.truth();
+        let mut tracks = Vec::with_capacity(frame.tracks.len());
+        for t in &frame.tracks {
+            if t.state != TrackState::Tentative && t.blob.is_some() {
+                if let Some(c) = truth_match(&t.bbox, &truth.objects) {
+                    truth_of.insert(t.id, c);
+                }
+            }
+            tracks.push(TrackView { track: *t, truth: truth_of.get(&t.id).copied() });
+        }
+        let mut journal_changed = journal.sample(t_s);
+        for e in &frame.events {
+            let _ = out.events.send(HubEvent::Omni { t_s, event: *e });
+            match *e {
+                OmniEvent::Classified { track_id, frame, class, votes } => {
+                    let record = ClassRecord {
+                        track_id,
+                        frame,
+                        t_s,
+                        omni: class,
+                        votes,
+                        ptz_only: None,
+                        hybrid: None,
+                        truth: truth_of.get(&track_id).copied(),
+                    };
+                    journal.push(record);
+                    journal_changed = true;
+                    let _ = out.events.send(HubEvent::Classification { record });
+                }
+                OmniEvent::Lost { track_id, .. } => {
+                    truth_of.remove(&track_id);
+                }
+                OmniEvent::EnteredRegion { .. } => {}
+            }
+        }
+        if journal_changed {
+            out.journal.send_replace(Arc::new(journal.clone()));
+        }
+        if out.metrics.viewers(Camera::Omni) > 0 {
+            // Full: the encoder is still busy with an earlier frame; this one is not shown.
+            let _ = out.encoder.try_send((next, img.clone()));
+        }
+        match out.to_ptz.try_send(OmniMsg { frame: next, t_s, omni: frame }) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => {
+                out.metrics.ptz_queue_dropped.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(TrySendError::Disconnected(_)) => {
+                return Err(AppError::Thread { name: "omni", reason: "the PTZ actor ended".into() })
+            }
+        }
+        let mut stages = stage_deltas(pipeline.stage_times(), &before).to_vec();
+        stages.push(("render", render_ns));
+        stages.push(("publish", t1.elapsed().as_nanos() as u64));
+        meter.frame(&stages);
+        meter.health.dropped_frames = dropped;
+        meter.health.errors = errors;
+        out.snapshot.send_replace(Arc::new(OmniSnapshot {
+            frame: next,
+            t_s,
+            geometry: Some(geometry),
+            tracks,
+            health: meter.health.clone(),
+        }));
+        processed += 1;
+        next += 1;
+    }
+    Ok(processed)
+}
+
+/// Encodes frames for one stream while anyone watches.
+fn encoder(
+    cam: Camera,
+    rx: std_mpsc::Receiver<(u64, BgrImage)>,
+    tx: watch::Sender<Option<Jpeg>>,
+    quality: i32,
+    max_width: usize,
+    metrics: &Metrics,
+) {
+    while let Ok((frame, img)) = rx.recv() {
+        match encode_jpeg(&img, quality, max_width) {
+            Ok(data) => {
+                metrics.jpeg_encoded[cam as usize].fetch_add(1, Ordering::Relaxed);
+                tx.send_replace(Some(Jpeg { frame, data: Bytes::from(data) }));
+            }
+            Err(e) => tracing::warn!("{} stream, frame {frame}: JPEG encoding failed: {e}", cam.name()),
+        }
+    }
+}
+
+/// JPEG of a BGR image, downscaled (area filter) to at most `max_width` pixels wide.
+pub fn encode_jpeg(img: &BgrImage, quality: i32, max_width: usize) -> Result<Vec<u8>, opencv::Error> {
+    use opencv::core::{Mat, Size, Vector};
+    use opencv::prelude::*;
+    let mat = crate::video::bgr_to_mat(img)?;
+    let src = if img.width > max_width {
+        let h = (img.height * max_width).div_ceil(img.width) as i32;
+        let mut small = Mat::default();
+        opencv::imgproc::resize(&mat, &mut small, Size::new(max_width as i32, h), 0.0, 0.0, opencv::imgproc::INTER_AREA)?;
+        small
+    } else {
+        mat
+    };
+    let mut buf = Vector::<u8>::new();
+    let params = Vector::<i32>::from_slice(&[opencv::imgcodecs::IMWRITE_JPEG_QUALITY, quality]);
+    opencv::imgcodecs::imencode(".jpg", &src, &mut buf, &params)?;
+    debug_assert!(!src.empty());
+    Ok(buf.to_vec())
+}
+
+/// Omni pixel → PTZ pan/tilt.
+enum Aim {
+    Lut(Lut),
+    /// The simulated site's own cameras: the ground point under the pixel, aimed at by the rig.
+    /// Only for the simulated site when no LUT file was built.
+    SimGeometry { omni: FisheyeCamera, rig: PtzRig },
+}
+
+impl Aim {
+    fn name(&self) -> &'static str {
+        match self {
+            Aim::Lut(_) => "lut",
+            Aim::SimGeometry { .. } => "sim_geometry",
+        }
+    }
+
+    fn pan_tilt(&self, p: Point2) -> Option<(f64, f64)> {
+        match self {
+            Aim::Lut(lut) => match lut.lookup(p) {
+                Lookup::Reachable { pan_deg, tilt_deg, .. } => Some((pan_deg, tilt_deg)),
+                Lookup::Unreachable => None,
+            },
+            Aim::SimGeometry { omni, rig } => omni.pixel_to_ground(p).map(|g| rig.aim(&g)),
+        }
+    }
+
+    fn zoom_law(&self) -> ZoomLaw {
+        match self {
+            Aim::Lut(lut) => lut.zoom_law().copied().unwrap_or_else(ZoomLaw::paper_default),
+            Aim::SimGeometry { .. } => ZoomLaw::paper_default(),
+        }
+    }
+}
+
+/// The simulated PTZ camera: its copy of the world and the driver's mechanics.
+struct SimPtzCamera {
+    sim: Simulator,
+    mech: Arc<Mutex<PtzMechanics>>,
+    buf: BgrImage,
+}
+
+impl SimPtzCamera {
+    /// Renders the PTZ frame of omni frame `frame`.
+    fn render(&mut self, frame: u64) -> &BgrImage {
+        while self.sim.frame_index() < frame {
+            self.sim.step();
+        }
+        let (open, close) = {
+            let mut m = self.mech.lock().unwrap_or_else(|e| e.into_inner());
+            self.sim.exposure_poses(&mut m)
+        };
+        self.sim.render_ptz(open, close, &mut self.buf);
+        &self.buf
+    }
+}
+
+/// The PTZ actor: the one owner of the driver.
+struct PtzActor {
+    driver: Box<dyn PtzDriver>,
+    /// The driver's clock: simulated time of the PTZ frame being handled.
+    clock: SimClock,
+    camera: SimPtzCamera,
+    scheduler: Scheduler,
+    aim: Aim,
+    zoom_law: ZoomLaw,
+    cfg: PtzConfig,
+    zoom_follow: bool,
+    manual: Option<ManualHold>,
+    /// Tracks of the latest omni frame.
+    tracks: Vec<crate::omni::pipeline::OmniTrack>,
+    t_s: f64,
+    frame: u64,
+    skipped: VecDeque<ScheduleEvent>,
+    skipped_total: u64,
+    moves: u64,
+    /// Last pose sent and the job it was sent for.
+    commanded: Option<(PtzPose, Job, f64)>,
+    last_job: Job,
+    driver_view: DriverView,
+    status: Option<crate::driver::PtzStatus>,
+    health: HealthMeter,
+    events: broadcast::Sender<HubEvent>,
+    snapshot: watch::Sender<Arc<PtzSnapshot>>,
+    encoder: SyncSender<(u64, BgrImage)>,
+    metrics: Arc<Metrics>,
+}
+
+impl PtzActor {
+    fn run(mut self, omni: std_mpsc::Receiver<OmniMsg>, mut commands: mpsc::Receiver<PtzRequest>) -> Result<(u64, bool), AppError> {
+        self.publish();
+        loop {
+            while let Ok(req) = commands.try_recv() {
+                let result = self.command(req.command);
+                let _ = req.reply.send(result);
+            }
+            let first = match omni.recv_timeout(Duration::from_millis(20)) {
+                Ok(m) => m,
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => break,
+            };
+            let mut batch = vec![first];
+            batch.extend(omni.try_iter());
+            let dropped = batch.len() as u64 - 1;
+            for m in &batch {
+                self.set_time(m.t_s);
+                let ev = self.scheduler.on_omni(m.t_s, &m.omni);
+                self.schedule_events(ev);
+            }
+            let Some(last) = batch.pop() else { continue };
+            self.tracks = last.omni.tracks;
+            self.frame = last.frame;
+            self.health.health.dropped_frames += dropped;
+            self.step(last.frame);
+        }
+        // Shutdown: the omni loop is gone. Answer queued commands, then go home.
+        commands.close();
+        while let Ok(req) = commands.try_recv() {
+            let _ = req.reply.send(Err(CommandError::Driver("the service is shutting down".into())));
+        }
+        let homed = self.call(|d| d.home()).is_ok();
+        self.publish();
+        Ok((self.health.health.frames, homed))
+    }
+
+    fn set_time(&mut self, t_s: f64) {
+        self.t_s = t_s;
+        self.clock.set(t_s);
+    }
+
+    /// One PTZ frame: steer, render, publish.
+    fn step(&mut self, frame: u64) {
+        let t0 = Instant::now();
+        self.steer();
+        let t1 = Instant::now();
+        let img = self.camera.render(frame);
+        if self.metrics.viewers(Camera::Ptz) > 0 {
+            let _ = self.encoder.try_send((frame, img.clone()));
+        }
+        let t2 = Instant::now();
+        self.status = self.call(|d| d.status()).ok();
+        self.health.frame(&[("steer", (t1 - t0).as_nanos() as u64), ("render", (t2 - t1).as_nanos() as u64)]);
+        self.publish();
+    }
+
+    /// Calls the driver, keeping the dashboard's view of its health.
+    fn call<T>(&mut self, f: impl FnOnce(&mut dyn PtzDriver) -> Result<T, DriverError>) -> Result<T, DriverError> {
+        let r = f(self.driver.as_mut());
+        match &r {
+            Ok(_) => self.driver_view.ok = true,
+            Err(e) => {
+                self.driver_view.ok = false;
+                self.driver_view.errors += 1;
+                self.driver_view.last_error = Some(e.to_string());
+                self.health.health.errors += 1;
+                tracing::warn!("{e}");
+            }
+        }
+        r
+    }
+
+    fn move_to(&mut self, pose: PtzPose, job: Job) -> Result<(), DriverError> {
+        let l = self.driver.limits();
+        let pose = PtzPose { zoom: pose.zoom.clamp(l.zoom_min, l.zoom_max), ..pose };
+        self.call(|d| d.move_absolute(pose))?;
+        self.moves += 1;
+        self.commanded = Some((pose, job, self.t_s));
+        Ok(())
+    }
+
+    fn manual_active(&self) -> bool {
+        self.manual.is_some_and(|m| self.t_s < m.until_s)
+    }
+
+    /// The seam for the PTZ loop: turns the scheduler's job into driver commands.
+    fn steer(&mut self) {
+        let job = self.scheduler.job();
+        if self.manual_active() {
+            self.last_job = job;
+            return;
+        }
+        self.manual = None;
+        let track = job.track_id().and_then(|id| self.tracks.iter().find(|t| t.id == id)).copied();
+        match (job, track) {
+            (Job::Classify { track_id, .. }, Some(t)) if !t.in_region => {
+                let ev = self.scheduler.classify_done(track_id, self.t_s, "object left the region");
+                self.schedule_events(ev);
+            }
+            (Job::Classify { .. } | Job::Follow { .. }, Some(t)) => {
+                let classify = matches!(job, Job::Classify { .. });
+                // A classify job aims once, ahead of the object (half a second of its omni motion),
+                // and holds still; a follow job re-aims whenever the camera has settled.
+                let fresh = self.commanded.map_or(true, |(_, j, _)| j != job);
+                let settled = !self.status.is_some_and(|s| s.moving);
+                if !(fresh || (!classify && settled)) {
+                    return;
+                }
+                let ahead = if classify { 0.5 * self.camera.sim.fps() } else { 0.0 };
+                let p = Point2::new(t.centroid.x + ahead * t.velocity.x, t.centroid.y + ahead * t.velocity.y);
+                let Some((pan, tilt)) = self.aim.pan_tilt(p).or_else(|| self.aim.pan_tilt(t.centroid)) else { return };
+                let area = t.bbox.area();
+                let zoom = if classify {
+                    (self.zoom_law.zoom(area) / 2.0).max(1.0)
+                } else if self.zoom_follow {
+                    self.zoom_law.zoom(area)
+                } else {
+                    1.0
+                };
+                let pose = PtzPose::new(pan, tilt, zoom);
+                let same = self.commanded.is_some_and(|(c, j, _)| j == job && c.approx_eq(&pose, 0.5, 0.1));
+                if !same {
+                    let _ = self.move_to(pose, job);
+                }
+            }
+            (Job::Idle, _) if self.last_job != Job::Idle => {
+                if self.call(|d| d.home()).is_ok() {
+                    self.moves += 1;
+                    self.commanded = None;
+                    self.schedule_events(vec![ScheduleEvent::WentHome { t_s: self.t_s }]);
+                }
+            }
+            _ => {}
+        }
+        self.last_job = job;
+    }
+
+    fn schedule_events(&mut self, ev: Vec<ScheduleEvent>) {
+        for e in ev {
+            if matches!(e, ScheduleEvent::Skipped { .. }) {
+                self.skipped_total += 1;
+                if self.skipped.len() == SKIPPED_SHOWN {
+                    self.skipped.pop_front();
+                }
+                self.skipped.push_back(e.clone());
+            }
+            let _ = self.events.send(HubEvent::Schedule { event: e });
+        }
+    }
+
+    fn command(&mut self, c: PtzCommand) -> Result<PtzSnapshot, CommandError> {
+        let t = self.t_s;
+        match c {
+            PtzCommand::SetTarget { class } => {
+                let ev = self.scheduler.set_target_class(class, t);
+                self.schedule_events(ev);
+            }
+            PtzCommand::SetFollow { enabled } => {
+                let ev = self.scheduler.set_follow_enabled(enabled, t);
+                self.schedule_events(ev);
+            }
+            PtzCommand::SetZoomFollow { enabled } => self.zoom_follow = enabled,
+            PtzCommand::Point { x, y } => {
+                let (pan, tilt) = self.aim.pan_tilt(Point2::new(x, y)).ok_or(CommandError::Unreachable { x, y })?;
+                self.move_to(PtzPose::new(pan, tilt, self.cfg.point_zoom), Job::Idle)
+                    .map_err(|e| CommandError::Driver(e.to_string()))?;
+                self.manual = Some(ManualHold { point: Some([x, y]), until_s: t + self.cfg.manual_hold_s });
+            }
+            PtzCommand::Home => {
+                self.call(|d| d.home()).map_err(|e| CommandError::Driver(e.to_string()))?;
+                self.moves += 1;
+                self.commanded = None;
+                self.manual = Some(ManualHold { point: None, until_s: t + self.cfg.manual_hold_s });
+            }
+        }
+        let _ = self.events.send(HubEvent::Command { t_s: t, command: c });
+        self.status = self.call(|d| d.status()).ok();
+        Ok(self.publish())
+    }
+
+    fn publish(&mut self) -> PtzSnapshot {
+        let job = self.scheduler.job();
+        let mode = if self.manual_active() {
+            PtzMode::Manual
+        } else {
+            match job {
+                Job::Idle => PtzMode::Idle,
+                Job::Classify { .. } => PtzMode::Classify,
+                Job::Follow { .. } => PtzMode::Follow,
+            }
+        };
+        let cfg = self.scheduler.config();
+        let snap = PtzSnapshot {
+            frame: self.frame,
+            t_s: self.t_s,
+            driver: DriverView { name: self.driver.name().to_string(), ..self.driver_view.clone() },
+            pose: self.status.map(|s| s.pose),
+            moving: self.status.is_some_and(|s| s.moving),
+            mode,
+            job,
+            target_class: cfg.target_class,
+            follow_enabled: cfg.follow_enabled,
+            zoom_follow: self.zoom_follow,
+            classify_queue: self.scheduler.classify_queue(),
+            manual: self.manual.filter(|_| self.manual_active()),
+            skipped: self.skipped.clone(),
+            skipped_total: self.skipped_total,
+            moves: self.moves,
+            aim: self.aim.name(),
+            health: self.health.health.clone(),
+        };
+        self.snapshot.send_replace(Arc::new(snap.clone()));
+        snap
+    }
+}

@@ -1,0 +1,412 @@
+//! The channels between the camera loops (producers, `crate::app`) and the web server (readers).
+//!
+//! DESIGN §1: the latest snapshot of each loop sits in a `watch` (a reader that is slow simply
+//! sees a newer value next time — it can never hold a loop back), events go through a bounded
+//! `broadcast` (a lagging reader loses the oldest and is told so), and commands to the PTZ go
+//! through a bounded `mpsc` to the one actor that owns the driver (a full queue is a 503 to the
+//! operator, not a stalled request). [`hub`] makes both ends at once, so router tests can play the
+//! loops' part without starting any thread.
+
+use crate::class::ObjectClass;
+use crate::driver::PtzPose;
+use crate::geom::Point2;
+use crate::omni::pipeline::{OmniEvent, OmniTrack};
+use crate::ptz::scheduler::{Job, ScheduleEvent};
+use axum::body::Bytes;
+use serde::Serialize;
+use std::collections::{BTreeMap, VecDeque};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
+use std::sync::Arc;
+use tokio::sync::{broadcast, mpsc, oneshot, watch};
+
+/// Most classification records kept for the log.
+pub const JOURNAL_RECORDS: usize = 500;
+/// Most samples of the counts-over-time plot (one per [`COUNT_SAMPLE_S`]).
+pub const JOURNAL_SAMPLES: usize = 360;
+/// Seconds between two samples of the counts plot.
+pub const COUNT_SAMPLE_S: f64 = 10.0;
+/// Queue length of operator commands to the PTZ actor.
+pub const COMMAND_QUEUE: usize = 16;
+/// Capacity of the event broadcast (a slower SSE client skips the oldest).
+pub const EVENT_QUEUE: usize = 256;
+
+/// Fixed geometry of the omni view, for drawing the region overlay.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct OmniGeometry {
+    pub width: usize,
+    pub height: usize,
+    pub center: Point2,
+    /// Image angle (0 = +x, 90 = +y) of θ = 0.
+    pub road_normal_deg: f64,
+    pub region_half_deg: f64,
+    /// Radius of the fisheye image circle (px).
+    pub circle_radius_px: f64,
+}
+
+/// Rate, latency and losses of one loop.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct LoopHealth {
+    /// Frames processed per second of wall time, over the last few seconds.
+    pub fps: f64,
+    pub frames: u64,
+    /// Camera frames never processed because the loop was behind.
+    pub dropped_frames: u64,
+    pub errors: u64,
+    /// Mean milliseconds per frame by stage, over the last window.
+    pub stage_ms: BTreeMap<&'static str, f64>,
+}
+
+/// A live omni track as the dashboard shows it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrackView {
+    #[serde(flatten)]
+    pub track: OmniTrack,
+    /// Ground-truth class of the object the track covers (simulated site only).
+    pub truth: Option<ObjectClass>,
+}
+
+/// The omni loop after one frame.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct OmniSnapshot {
+    pub frame: u64,
+    pub t_s: f64,
+    pub geometry: Option<OmniGeometry>,
+    pub tracks: Vec<TrackView>,
+    pub health: LoopHealth,
+}
+
+/// One classified object.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ClassRecord {
+    pub track_id: u64,
+    pub frame: u64,
+    pub t_s: f64,
+    /// Omni class (`None` = UNKNOWN).
+    pub omni: Option<ObjectClass>,
+    pub votes: [u32; 4],
+    /// PTZ-only and hybrid classes, filled when the PTZ loop classified the object.
+    pub ptz_only: Option<ObjectClass>,
+    pub hybrid: Option<ObjectClass>,
+    /// Ground truth (simulated site only).
+    pub truth: Option<ObjectClass>,
+}
+
+/// Objects counted per class (by their final omni class).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct ClassCounts {
+    pub van: u64,
+    pub car: u64,
+    pub motorcycle: u64,
+    pub pedestrian: u64,
+    pub unknown: u64,
+}
+
+impl ClassCounts {
+    pub fn add(&mut self, class: Option<ObjectClass>) {
+        *self.slot(class) += 1;
+    }
+
+    pub fn get(&self, class: Option<ObjectClass>) -> u64 {
+        match class {
+            Some(ObjectClass::Van) => self.van,
+            Some(ObjectClass::Car) => self.car,
+            Some(ObjectClass::Motorcycle) => self.motorcycle,
+            Some(ObjectClass::Pedestrian) => self.pedestrian,
+            None => self.unknown,
+        }
+    }
+
+    fn slot(&mut self, class: Option<ObjectClass>) -> &mut u64 {
+        match class {
+            Some(ObjectClass::Van) => &mut self.van,
+            Some(ObjectClass::Car) => &mut self.car,
+            Some(ObjectClass::Motorcycle) => &mut self.motorcycle,
+            Some(ObjectClass::Pedestrian) => &mut self.pedestrian,
+            None => &mut self.unknown,
+        }
+    }
+}
+
+/// Counts at one instant (for the plot).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CountSample {
+    pub t_s: f64,
+    pub counts: ClassCounts,
+}
+
+/// The classification log and counts; republished only when it changes.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Journal {
+    /// Newest last, at most [`JOURNAL_RECORDS`].
+    pub records: VecDeque<ClassRecord>,
+    pub counts: ClassCounts,
+    /// Newest last, at most [`JOURNAL_SAMPLES`].
+    pub history: VecDeque<CountSample>,
+}
+
+impl Journal {
+    pub fn push(&mut self, r: ClassRecord) {
+        self.counts.add(r.omni);
+        if self.records.len() == JOURNAL_RECORDS {
+            self.records.pop_front();
+        }
+        self.records.push_back(r);
+    }
+
+    /// Adds a plot sample if [`COUNT_SAMPLE_S`] passed since the last one; true if it did.
+    pub fn sample(&mut self, t_s: f64) -> bool {
+        if self.history.back().is_some_and(|s| t_s - s.t_s < COUNT_SAMPLE_S) {
+            return false;
+        }
+        if self.history.len() == JOURNAL_SAMPLES {
+            self.history.pop_front();
+        }
+        self.history.push_back(CountSample { t_s, counts: self.counts });
+        true
+    }
+}
+
+/// What the PTZ is doing, as one word for the dashboard.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PtzMode {
+    Idle,
+    Classify,
+    Follow,
+    /// Holding an operator's point command.
+    Manual,
+}
+
+/// An operator's command that the PTZ holds before scheduled jobs may move it again.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ManualHold {
+    /// The omni pixel pointed at; `None` = sent home.
+    pub point: Option<[f64; 2]>,
+    pub until_s: f64,
+}
+
+/// The driver as the dashboard sees it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct DriverView {
+    pub name: String,
+    /// False after a failed call until the next successful one.
+    pub ok: bool,
+    pub last_error: Option<String>,
+    pub errors: u64,
+}
+
+/// The PTZ actor after one PTZ frame (or command).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PtzSnapshot {
+    pub frame: u64,
+    pub t_s: f64,
+    pub driver: DriverView,
+    pub pose: Option<PtzPose>,
+    pub moving: bool,
+    pub mode: PtzMode,
+    pub job: Job,
+    pub target_class: Option<ObjectClass>,
+    pub follow_enabled: bool,
+    pub zoom_follow: bool,
+    pub classify_queue: Vec<u64>,
+    pub manual: Option<ManualHold>,
+    /// Newest last, the last few skipped jobs with their reasons.
+    pub skipped: VecDeque<ScheduleEvent>,
+    pub skipped_total: u64,
+    pub moves: u64,
+    /// "lut" or "sim_geometry": what turns omni pixels into pan/tilt.
+    pub aim: &'static str,
+    pub health: LoopHealth,
+}
+
+impl Default for PtzSnapshot {
+    fn default() -> Self {
+        Self {
+            frame: 0,
+            t_s: 0.0,
+            driver: DriverView::default(),
+            pose: None,
+            moving: false,
+            mode: PtzMode::Idle,
+            job: Job::Idle,
+            target_class: None,
+            follow_enabled: false,
+            zoom_follow: false,
+            classify_queue: Vec::new(),
+            manual: None,
+            skipped: VecDeque::new(),
+            skipped_total: 0,
+            moves: 0,
+            aim: "none",
+            health: LoopHealth::default(),
+        }
+    }
+}
+
+/// Something that happened, pushed to every SSE client.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum HubEvent {
+    Omni { t_s: f64, event: OmniEvent },
+    Classification { record: ClassRecord },
+    Schedule { event: ScheduleEvent },
+    /// An operator command the PTZ actor carried out.
+    Command { t_s: f64, command: PtzCommand },
+}
+
+/// Operator commands to the PTZ actor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "command", rename_all = "snake_case")]
+pub enum PtzCommand {
+    SetTarget { class: Option<ObjectClass> },
+    SetFollow { enabled: bool },
+    SetZoomFollow { enabled: bool },
+    /// Point the PTZ at an omni pixel position.
+    Point { x: f64, y: f64 },
+    Home,
+}
+
+/// Why the PTZ actor refused a command.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CommandError {
+    /// The pixel is outside the LUT / the visible ground.
+    #[error("omni pixel ({x}, {y}) is not reachable by the PTZ")]
+    Unreachable { x: f64, y: f64 },
+    #[error("PTZ driver: {0}")]
+    Driver(String),
+}
+
+/// A command with its reply channel.
+#[derive(Debug)]
+pub struct PtzRequest {
+    pub command: PtzCommand,
+    pub reply: oneshot::Sender<Result<PtzSnapshot, CommandError>>,
+}
+
+/// An encoded frame of a live stream.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Jpeg {
+    pub frame: u64,
+    pub data: Bytes,
+}
+
+/// The two live streams.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Camera {
+    Omni,
+    Ptz,
+}
+
+impl Camera {
+    pub fn name(self) -> &'static str {
+        match self {
+            Camera::Omni => "omni",
+            Camera::Ptz => "ptz",
+        }
+    }
+}
+
+/// Counters no snapshot carries, shared by the loops and the server (atomics: written from many
+/// threads, read by `/metrics`; one struct per running service, never a global).
+#[derive(Debug, Default)]
+pub struct Metrics {
+    pub http_requests: AtomicU64,
+    pub http_client_errors: AtomicU64,
+    pub http_server_errors: AtomicU64,
+    pub jpeg_encoded: [AtomicU64; 2],
+    pub viewers: [AtomicI64; 2],
+    pub sse_clients: AtomicI64,
+    /// Omni frames the PTZ actor never saw (its queue was full).
+    pub ptz_queue_dropped: AtomicU64,
+}
+
+impl Metrics {
+    pub fn viewers(&self, cam: Camera) -> i64 {
+        self.viewers[cam as usize].load(Ordering::Relaxed)
+    }
+}
+
+/// Where the loops publish.
+pub struct Publishers {
+    pub omni: watch::Sender<Arc<OmniSnapshot>>,
+    pub journal: watch::Sender<Arc<Journal>>,
+    pub ptz: watch::Sender<Arc<PtzSnapshot>>,
+    pub omni_jpeg: watch::Sender<Option<Jpeg>>,
+    pub ptz_jpeg: watch::Sender<Option<Jpeg>>,
+    pub events: broadcast::Sender<HubEvent>,
+    pub commands: mpsc::Receiver<PtzRequest>,
+    pub metrics: Arc<Metrics>,
+}
+
+/// Static settings of the web side.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WebSettings {
+    pub recordings: PathBuf,
+    pub token: Option<String>,
+    pub max_body_bytes: usize,
+}
+
+/// What the web server reads: the router's state. Cheap to clone. Holds only receivers (and the
+/// command sender), so once the loops drop their senders every stream ends by itself — that is
+/// what lets a graceful shutdown finish while browsers are still connected.
+#[derive(Clone)]
+pub struct Hub {
+    pub omni: watch::Receiver<Arc<OmniSnapshot>>,
+    pub journal: watch::Receiver<Arc<Journal>>,
+    pub ptz: watch::Receiver<Arc<PtzSnapshot>>,
+    pub omni_jpeg: watch::Receiver<Option<Jpeg>>,
+    pub ptz_jpeg: watch::Receiver<Option<Jpeg>>,
+    events: Arc<broadcast::Receiver<HubEvent>>,
+    pub commands: mpsc::Sender<PtzRequest>,
+    pub metrics: Arc<Metrics>,
+    pub web: Arc<WebSettings>,
+}
+
+impl Hub {
+    /// A new receiver of events from now on.
+    pub fn subscribe(&self) -> broadcast::Receiver<HubEvent> {
+        self.events.resubscribe()
+    }
+
+    pub fn jpeg(&self, cam: Camera) -> watch::Receiver<Option<Jpeg>> {
+        match cam {
+            Camera::Omni => self.omni_jpeg.clone(),
+            Camera::Ptz => self.ptz_jpeg.clone(),
+        }
+    }
+}
+
+/// Makes both ends of every channel.
+pub fn hub(web: WebSettings) -> (Publishers, Hub) {
+    let (omni_tx, omni) = watch::channel(Arc::new(OmniSnapshot::default()));
+    let (journal_tx, journal) = watch::channel(Arc::new(Journal::default()));
+    let (ptz_tx, ptz) = watch::channel(Arc::new(PtzSnapshot::default()));
+    let (omni_jpeg_tx, omni_jpeg) = watch::channel(None);
+    let (ptz_jpeg_tx, ptz_jpeg) = watch::channel(None);
+    let (events_tx, events) = broadcast::channel(EVENT_QUEUE);
+    let (cmd_tx, cmd_rx) = mpsc::channel(COMMAND_QUEUE);
+    let metrics = Arc::new(Metrics::default());
+    let publishers = Publishers {
+        omni: omni_tx,
+        journal: journal_tx,
+        ptz: ptz_tx,
+        omni_jpeg: omni_jpeg_tx,
+        ptz_jpeg: ptz_jpeg_tx,
+        events: events_tx,
+        commands: cmd_rx,
+        metrics: Arc::clone(&metrics),
+    };
+    let hub = Hub {
+        omni,
+        journal,
+        ptz,
+        omni_jpeg,
+        ptz_jpeg,
+        events: Arc::new(events),
+        commands: cmd_tx,
+        metrics,
+        web: Arc::new(web),
+    };
+    (publishers, hub)
+}
