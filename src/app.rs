@@ -455,7 +455,7 @@ fn omni_loop(
         }
         let mut journal_changed = journal.sample(t_s);
         for e in &frame.events {
-            let _ = out.events.send(HubEvent::Omni { t_s, event: *e });
+            let _ = out.events.send(HubEvent::OmniEvent { t_s, event: *e });
             match *e {
                 OmniEvent::Classified { track_id, frame, class, votes } => {
                     let record = ClassRecord {

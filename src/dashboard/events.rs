@@ -1,5 +1,5 @@
 //! `GET /api/events`: Server-Sent Events, one JSON object per `data:` line, with a `type` field:
-//! `omni` (the omni snapshot, every frame), `ptz` (the PTZ snapshot), `omni_event`-style entries
+//! `omni` (the omni snapshot, every frame), `ptz` (the PTZ snapshot), entries
 //! from the event broadcast (`omni`, `classification`, `schedule`, `command`, see
 //! [`super::hub::HubEvent`]) and `lagged` when this client fell behind and missed events.
 //! Snapshots come from `watch`es, so a slow client skips snapshots rather than queueing them.

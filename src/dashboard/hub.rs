@@ -248,7 +248,7 @@ impl Default for PtzSnapshot {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum HubEvent {
-    Omni { t_s: f64, event: OmniEvent },
+    OmniEvent { t_s: f64, event: OmniEvent },
     Classification { record: ClassRecord },
     Schedule { event: ScheduleEvent },
     /// An operator command the PTZ actor carried out.
