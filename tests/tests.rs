@@ -6,3 +6,4 @@ mod omni_pipeline;
 mod tracking;
 mod classifiers;
 mod service;
+mod browser;
