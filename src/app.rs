@@ -744,7 +744,7 @@ impl PtzActor {
                 let classify = matches!(job, Job::Classify { .. });
                 // A classify job aims once, ahead of the object (half a second of its omni motion),
                 // and holds still; a follow job re-aims whenever the camera has settled.
-                let fresh = self.commanded.map_or(true, |(_, j, _)| j != job);
+                let fresh = self.commanded.is_none_or(|(_, j, _)| j != job);
                 let settled = !self.status.is_some_and(|s| s.moving);
                 if !(fresh || (!classify && settled)) {
                     return;
@@ -767,7 +767,8 @@ impl PtzActor {
                 }
             }
             (Job::Idle, _) if self.last_job != Job::Idle => {
-                if self.call(|d| d.home()).is_ok() {
+                let homed = self.call(|d| d.home()).is_ok();
+                if homed {
                     self.moves += 1;
                     self.commanded = None;
                     self.schedule_events(vec![ScheduleEvent::WentHome { t_s: self.t_s }]);
