@@ -17,6 +17,7 @@
 //! - Errors: one documented error enum per module that can fail (`thiserror`); `anyhow` only in
 //!   `main.rs`.
 
+pub mod calib;
 pub mod class;
 pub mod classify;
 pub mod clock;

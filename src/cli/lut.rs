@@ -16,6 +16,18 @@ pub enum LutCommand {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Pointing errors of a LUT against the simulated site's truth over random road points.
+    Check {
+        #[arg(long)]
+        lut: PathBuf,
+        #[command(flatten)]
+        scenario: super::common::ScenarioArgs,
+        /// Random road points to test.
+        #[arg(long, default_value_t = 2000)]
+        points: usize,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(cmd: LutCommand) -> anyhow::Result<()> {
@@ -32,5 +44,6 @@ pub fn run(cmd: LutCommand) -> anyhow::Result<()> {
             eprintln!("wrote {} ({valid} of {all} grid points valid)", out.display());
             Ok(())
         }
+        LutCommand::Check { lut, scenario, points, json } => super::ptz_side::lut_check(&lut, &scenario, points, json),
     }
 }

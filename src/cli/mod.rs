@@ -3,6 +3,7 @@
 mod common;
 mod lut;
 mod omni;
+mod ptz_side;
 mod sim;
 
 use clap::{Parser, Subcommand};
@@ -79,6 +80,9 @@ pub enum Command {
     /// Build or check the omni-pixel → pan/tilt lookup table.
     #[command(subcommand)]
     Lut(lut::LutCommand),
+    /// Calibrate the PTZ side on the simulated site (LUT grid samples, zoom law).
+    #[command(subcommand)]
+    Calib(ptz_side::CalibCommand),
 }
 
 #[derive(Debug, Subcommand)]
@@ -110,5 +114,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(BenchCommand::Omni { frames, omni, video, json }) => omni::bench_omni(frames, &omni, video.as_deref(), json),
         Command::Score(c) => omni::score(c),
         Command::Lut(c) => lut::run(c),
+        Command::Calib(c) => ptz_side::calib(c),
     }
 }

@@ -377,6 +377,16 @@ impl Simulator {
         &self.ptz_layer.ids
     }
 
+    /// Places (or removes, `None`) the calibration marker on the ground ([`world::GroundMarker`]).
+    /// It shows in PTZ frames rendered afterwards; the omni background is not re-traced (the
+    /// installer reads the omni pixel of a grid point from the grid, not from the omni image).
+    pub fn set_calibration_marker(&mut self, marker: Option<world::GroundMarker>) {
+        if self.world.marker != marker {
+            self.world.marker = marker;
+            self.ptz_bg_pose = None;
+        }
+    }
+
     /// The static omni background as rendered before imaging (no objects, shadows, drift, noise).
     pub fn omni_background(&self) -> BgrImage {
         BgrImage { width: self.omni.width, height: self.omni.height, data: self.omni_layer.bg.clone() }

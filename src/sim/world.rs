@@ -52,7 +52,22 @@ pub struct World {
     pub sun: V3,
     pub ambient: f64,
     ground_light: f32,
+    /// Calibration marker lying on the ground, if one is placed ([`GroundMarker`]).
+    pub marker: Option<GroundMarker>,
 }
+
+/// A calibration marker: a flat saturated-magenta disc on the ground, the simulated stand-in for
+/// the target an installer lays on the road while calibrating the LUT (`calib grid`). Magenta is
+/// a colour nothing else on the site has, so the PTZ side can find it by colour alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundMarker {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub radius_m: f64,
+}
+
+/// The marker's colour before lighting (RGB).
+pub const MARKER_RGB: [f32; 3] = [255.0, 0.0, 255.0];
 
 impl World {
     pub fn new(s: &Scenario) -> Self {
@@ -116,6 +131,7 @@ impl World {
             sun,
             ambient,
             ground_light,
+            marker: None,
         }
     }
 
@@ -152,6 +168,13 @@ impl World {
 
     /// Lit ground colour at (x, y) (without shadows).
     pub fn ground_colour(&self, x: f64, y: f64) -> Colour {
+        if let Some(m) = self.marker {
+            let (dx, dy) = (x - m.x_m, y - m.y_m);
+            if dx * dx + dy * dy <= m.radius_m * m.radius_m {
+                let c = rgb(MARKER_RGB[0], MARKER_RGB[1], MARKER_RGB[2]);
+                return c.map(|v| v * self.ground_light);
+            }
+        }
         let ay = y.abs();
         let fine = self.tex_at(x / 0.03, y / 0.03);
         let coarse = self.tex_at(x / 0.7 + 97.0, y / 0.7 + 31.0);

@@ -1,0 +1,1 @@
+//! Zoom-law calibration (filled in below).
