@@ -5,3 +5,4 @@ mod sim_site;
 mod omni_pipeline;
 mod tracking;
 mod classifiers;
+mod ptz_side;
