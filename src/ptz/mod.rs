@@ -2,3 +2,4 @@
 
 pub mod foreground;
 pub mod scheduler;
+pub mod pipeline;

@@ -1,0 +1,512 @@
+//! The PTZ loop core: single-threaded, no I/O. One call per PTZ frame ([`PtzPipeline::process`])
+//! with the omni frame of the same instant, the PTZ frame and the driver's status; it schedules,
+//! steers the camera through a `&mut dyn PtzDriver`, runs MOG2 on still frames, classifies the
+//! largest blob and votes per object. Used by the lockstep evaluation and (later) the live service.
+//!
+//! Steering (DESIGN §3):
+//! - **classify**: aim once at where the object will be when the camera has settled *and* MOG2 has
+//!   warmed up (the lead, delay-aware by default, with `extra_s` = warm-up + a little), zoomed out
+//!   from the zoom law by `classify_zoom_factor` so the object crosses the view over many frames;
+//!   then HOLD still (never re-commanded) and classify every still frame's largest blob. The job
+//!   ends when the object has crossed (enough votes and the blob gone), at `max_votes`, or when
+//!   the scheduler ends it.
+//! - **follow**: every frame LUT + zoom law + lead; re-commanded only when the new target is more
+//!   than `follow_deadband` of the current half field of view away (every command restarts the
+//!   command latency, so re-commanding every frame would keep the camera permanently late).
+//! - **idle**: go home once.
+//!
+//! Votes: every classified frame records the PTZ-only answer (SVM picked by the H/W decider) and
+//! the answers of *both* SVMs, so the hybrid answer (SVM picked by the omni class) can be decided
+//! when the omni class becomes known — usually after the PTZ has seen the object, since the omni
+//! class is final only when the track leaves the region.
+//!
+//! Driver errors never stop the loop: they are recorded in the state and as events, and the
+//! command is retried on a later frame.
+
+use crate::class::ObjectClass;
+use crate::classify::svm::{PtzClassifier, PtzExtractors, PtzRoute};
+use crate::classify::ClassifyError;
+use crate::driver::{DriverError, PtzDriver, PtzPose, PtzStatus};
+use crate::geom::{angle_diff_deg, Point2, Rect};
+use crate::image::BgrImage;
+use crate::mapping::lead::{DelayEstimator, LeadMode};
+use crate::mapping::lut::{Lookup, Lut};
+use crate::mapping::zoom::ZoomLaw;
+use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
+use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
+use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+/// Errors that stop the PTZ loop (driver errors do not: see the module docs).
+#[derive(Debug, Error)]
+pub enum PtzLoopError {
+    #[error("PTZ loop config: {name}: {reason}")]
+    Config { name: &'static str, reason: String },
+    #[error(transparent)]
+    Scheduler(#[from] SchedulerError),
+    #[error(transparent)]
+    Foreground(#[from] ForegroundError),
+    #[error("PTZ loop classify: {0}")]
+    Classify(#[from] ClassifyError),
+    #[error("PTZ loop: frame {frame}: OpenCV: {reason}")]
+    OpenCv { frame: u64, reason: String },
+}
+
+/// Settings of the PTZ loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PtzLoopConfig {
+    pub scheduler: SchedulerConfig,
+    pub lead: LeadMode,
+    pub foreground: ForegroundParams,
+    /// Omni frame rate (the track velocities are per omni frame).
+    pub fps: f64,
+    /// Zoom while following (the paper saw zoom delays lose fast cars).
+    pub follow_zoom: bool,
+    /// Classify jobs zoom to this fraction of the zoom law (wider view: more frames per crossing).
+    pub classify_zoom_factor: f64,
+    /// Follow re-commands when the target moved more than this fraction of the half field of view.
+    pub follow_deadband: f64,
+    /// A classify job ends once it has this many votes and the blob is gone...
+    pub min_votes: u32,
+    /// ...for this many still frames, or when it reaches `max_votes`.
+    pub blob_gone_frames: u32,
+    pub max_votes: u32,
+    /// The PTZ's horizontal field of view at 1x (deadband, zoom clamp) and zoom range.
+    pub hfov_1x_deg: f64,
+    pub zoom_max: f64,
+    pub home: PtzPose,
+    /// Prior of the move-time model until moves have been measured (latency, speed).
+    pub prior_latency_s: f64,
+    pub prior_speed_deg_s: f64,
+}
+
+impl Default for PtzLoopConfig {
+    fn default() -> Self {
+        Self {
+            scheduler: SchedulerConfig::default(),
+            lead: LeadMode::Delay { extra_s: 0.5 },
+            foreground: ForegroundParams::default(),
+            fps: 25.0,
+            follow_zoom: true,
+            classify_zoom_factor: 0.5,
+            follow_deadband: 0.15,
+            min_votes: 5,
+            blob_gone_frames: 3,
+            max_votes: 20,
+            hfov_1x_deg: 55.0,
+            zoom_max: 24.0,
+            home: PtzPose { pan_deg: 0.0, tilt_deg: -19.0, zoom: 1.0 },
+            prior_latency_s: 0.3,
+            prior_speed_deg_s: 60.0,
+        }
+    }
+}
+
+impl PtzLoopConfig {
+    pub fn validate(&self) -> Result<(), PtzLoopError> {
+        let bad = |name, reason: &str| Err(PtzLoopError::Config { name, reason: reason.into() });
+        if !(self.fps.is_finite() && self.fps > 0.0) {
+            return bad("fps", "must be > 0");
+        }
+        if !(self.classify_zoom_factor > 0.0 && self.classify_zoom_factor <= 1.0) {
+            return bad("classify_zoom_factor", "must be in (0, 1]");
+        }
+        if !(self.follow_deadband >= 0.0 && self.follow_deadband < 1.0) {
+            return bad("follow_deadband", "must be in [0, 1)");
+        }
+        if self.max_votes == 0 || self.min_votes > self.max_votes {
+            return bad("min_votes/max_votes", "need 1 ≤ max_votes and min_votes ≤ max_votes");
+        }
+        if !(self.hfov_1x_deg > 0.0 && self.hfov_1x_deg < 180.0 && self.zoom_max >= 1.0) {
+            return bad("hfov_1x_deg/zoom_max", "need 0 < hfov < 180 and zoom_max ≥ 1");
+        }
+        self.scheduler.validate()?;
+        self.foreground.validate()?;
+        Ok(())
+    }
+}
+
+/// Votes of one object over its PTZ frames.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct PtzVotes {
+    pub frames: u32,
+    /// Per class (index [`ObjectClass::index`]) of the PTZ-only answers.
+    pub ptz_only: [u32; 4],
+    /// Answers of the pedestrian/motorcycle SVM and of the car/van SVM on every frame.
+    pub ped_moto_svm: [u32; 4],
+    pub car_van_svm: [u32; 4],
+    /// Frames the decider sent to the car/van SVM.
+    pub decider_car_van: u32,
+}
+
+fn argmax(v: &[u32; 4]) -> Option<ObjectClass> {
+    let (i, &n) = v.iter().enumerate().max_by_key(|(i, &n)| (n, std::cmp::Reverse(*i)))?;
+    (n > 0).then(|| ObjectClass::ALL[i])
+}
+
+impl PtzVotes {
+    pub fn ptz_only_class(&self) -> Option<ObjectClass> {
+        argmax(&self.ptz_only)
+    }
+    /// The hybrid answer: the vote of the SVM the omni class picks.
+    pub fn hybrid_class(&self, omni: ObjectClass) -> Option<ObjectClass> {
+        match PtzRoute::for_class(omni) {
+            PtzRoute::PedestrianMotorcycle => argmax(&self.ped_moto_svm),
+            PtzRoute::CarVan => argmax(&self.car_van_svm),
+        }
+    }
+    /// The route the PTZ-only decider picked most often.
+    pub fn ptz_only_route(&self) -> PtzRoute {
+        if 2 * self.decider_car_van > self.frames {
+            PtzRoute::CarVan
+        } else {
+            PtzRoute::PedestrianMotorcycle
+        }
+    }
+}
+
+/// What the PTZ loop reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum PtzEvent {
+    Schedule(ScheduleEvent),
+    /// A classify job ended with at least one classified frame. `hybrid` is set when the omni
+    /// class was already known (else see [`PtzEvent::HybridDecided`]).
+    PtzClassified { track_id: u64, t_s: f64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass>, votes: PtzVotes },
+    /// The omni class of a PTZ-classified object became known: the hybrid answer.
+    HybridDecided { track_id: u64, t_s: f64, omni: ObjectClass, hybrid: Option<ObjectClass> },
+    DriverFailed { t_s: f64, error: String },
+}
+
+/// Serialisable snapshot for the dashboard.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PtzState {
+    pub t_s: f64,
+    pub job: Job,
+    pub pose: Option<PtzPose>,
+    pub moving: bool,
+    pub target: Option<PtzPose>,
+    pub last_blob: Option<Rect>,
+    /// Most recent skipped jobs (track id, reason), newest last.
+    pub skipped: Vec<(u64, &'static str)>,
+    pub last_driver_error: Option<String>,
+    /// The move-time model: (latency s, s per degree).
+    pub move_model: (f64, f64),
+    pub classify_queue: Vec<u64>,
+}
+
+/// What one frame produced.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct PtzOutput {
+    pub events: Vec<PtzEvent>,
+    /// This frame was still, past warm-up, and its largest blob was classified.
+    pub classified: Option<(Rect, crate::classify::svm::PtzAnswer)>,
+}
+
+/// The PTZ loop (module docs).
+pub struct PtzPipeline<'m> {
+    cfg: PtzLoopConfig,
+    lut: &'m Lut,
+    zoom_law: ZoomLaw,
+    models: &'m PtzClassifier,
+    ex: PtzExtractors,
+    fg: PtzForeground,
+    sched: Scheduler,
+    delay: DelayEstimator,
+    frame: u64,
+    /// The last pose commanded and when (for the move-time model), and whether it is pending.
+    target: Option<PtzPose>,
+    cmd: Option<(f64, PtzPose, PtzPose)>,
+    /// The job the current target was computed for (classify aims once per job).
+    aimed_for: Option<Job>,
+    went_home: bool,
+    was_moving: bool,
+    pose: Option<PtzPose>,
+    last_blob: Option<Rect>,
+    blob_gone: u32,
+    job_votes: u32,
+    votes: BTreeMap<u64, PtzVotes>,
+    omni_class: BTreeMap<u64, ObjectClass>,
+    decided: BTreeMap<u64, bool>,
+    skipped: Vec<(u64, &'static str)>,
+    last_error: Option<String>,
+    out: PtzOutput,
+    t_s: f64,
+}
+
+impl<'m> PtzPipeline<'m> {
+    pub fn new(cfg: PtzLoopConfig, lut: &'m Lut, models: &'m PtzClassifier) -> Result<Self, PtzLoopError> {
+        cfg.validate()?;
+        Ok(Self {
+            cfg,
+            lut,
+            zoom_law: lut.zoom_law().copied().unwrap_or_else(ZoomLaw::paper_default),
+            models,
+            ex: PtzExtractors::new()?,
+            fg: PtzForeground::new(cfg.foreground)?,
+            sched: Scheduler::new(cfg.scheduler)?,
+            delay: DelayEstimator::new(cfg.prior_latency_s, cfg.prior_speed_deg_s),
+            frame: 0,
+            target: None,
+            cmd: None,
+            aimed_for: None,
+            went_home: false,
+            was_moving: false,
+            pose: None,
+            last_blob: None,
+            blob_gone: 0,
+            job_votes: 0,
+            votes: BTreeMap::new(),
+            omni_class: BTreeMap::new(),
+            decided: BTreeMap::new(),
+            skipped: Vec::new(),
+            last_error: None,
+            out: PtzOutput::default(),
+            t_s: 0.0,
+        })
+    }
+
+    pub fn scheduler(&self) -> &Scheduler {
+        &self.sched
+    }
+    /// Votes of every object the PTZ classified so far.
+    pub fn votes(&self) -> &BTreeMap<u64, PtzVotes> {
+        &self.votes
+    }
+    pub fn delay_model(&self) -> &DelayEstimator {
+        &self.delay
+    }
+
+    pub fn state(&self) -> PtzState {
+        PtzState {
+            t_s: self.t_s,
+            job: self.sched.job(),
+            pose: self.pose,
+            moving: self.was_moving,
+            target: self.target,
+            last_blob: self.last_blob,
+            skipped: self.skipped.clone(),
+            last_driver_error: self.last_error.clone(),
+            move_model: self.delay.coefficients(),
+            classify_queue: self.sched.classify_queue(),
+        }
+    }
+
+    /// Operator action: the class to follow (`None`: stop following).
+    pub fn set_target_class(&mut self, class: Option<ObjectClass>, t_s: f64) -> Vec<PtzEvent> {
+        self.sched.set_target_class(class, t_s).into_iter().map(PtzEvent::Schedule).collect()
+    }
+
+    /// One PTZ frame (module docs). `status` is the driver's status for this frame's exposure.
+    pub fn process(
+        &mut self,
+        t_s: f64,
+        omni: &OmniFrame,
+        frame: &BgrImage,
+        status: Result<PtzStatus, DriverError>,
+        driver: &mut dyn PtzDriver,
+    ) -> Result<&PtzOutput, PtzLoopError> {
+        self.out = PtzOutput::default();
+        self.t_s = t_s;
+        let index = self.frame;
+        self.frame += 1;
+        // Omni classes (for hybrid answers) and the scheduler.
+        for e in &omni.events {
+            if let OmniEvent::Classified { track_id, class: Some(c), .. } = *e {
+                self.omni_class.insert(track_id, c);
+                if let (Some(v), false) = (self.votes.get(&track_id), self.decided.get(&track_id).copied().unwrap_or(false)) {
+                    self.decided.insert(track_id, true);
+                    self.out.events.push(PtzEvent::HybridDecided { track_id, t_s, omni: c, hybrid: v.hybrid_class(c) });
+                }
+            }
+        }
+        let before = self.sched.job();
+        let ev = self.sched.on_omni(t_s, omni);
+        self.push_schedule(ev);
+        // Driver status: settle times feed the move-time model.
+        let (moving, pose) = match &status {
+            Ok(s) => (s.moving, Some(s.pose)),
+            Err(e) => {
+                self.driver_failed(t_s, e);
+                (true, self.pose)
+            }
+        };
+        if let (true, false, Some((t_cmd, from, to))) = (self.was_moving, moving, self.cmd) {
+            let dist = angle_diff_deg(to.pan_deg, from.pan_deg).abs().max((to.tilt_deg - from.tilt_deg).abs());
+            self.delay.observe(dist, t_s - t_cmd);
+            self.cmd = None;
+        }
+        self.was_moving = moving;
+        self.pose = pose;
+        // A classify job that ended (or was preempted) finalises its votes.
+        let job = self.sched.job();
+        if before != job {
+            if let Job::Classify { track_id, .. } = before {
+                self.finish_classify(track_id, t_s);
+            }
+            self.job_votes = 0;
+            self.blob_gone = 0;
+        }
+        self.steer(t_s, omni, driver);
+        // Foreground and classification on still frames of a classify or follow job.
+        let r = self.fg.feed(frame, moving)?;
+        if let ForegroundResult::Ready { blob } = r {
+            match (blob, self.sched.job()) {
+                (Some(b), Job::Classify { track_id, .. } | Job::Follow { track_id, .. }) => {
+                    self.last_blob = Some(b.bbox);
+                    self.blob_gone = 0;
+                    self.classify_blob(index, frame, b.bbox, track_id)?;
+                }
+                (None, _) => {
+                    self.last_blob = None;
+                    self.blob_gone += 1;
+                }
+                _ => self.last_blob = Some(blob.map(|b| b.bbox).unwrap_or_default()),
+            }
+        }
+        if let Job::Classify { track_id, .. } = self.sched.job() {
+            let crossed = self.job_votes >= self.cfg.min_votes && self.blob_gone >= self.cfg.blob_gone_frames;
+            if crossed || self.job_votes >= self.cfg.max_votes {
+                let reason = if crossed { "object crossed the view" } else { "enough votes" };
+                let ev = self.sched.classify_done(track_id, t_s, reason);
+                self.finish_classify(track_id, t_s);
+                self.job_votes = 0;
+                self.blob_gone = 0;
+                self.push_schedule(ev);
+            }
+        }
+        Ok(&self.out)
+    }
+
+    fn push_schedule(&mut self, ev: Vec<ScheduleEvent>) {
+        for e in ev {
+            if let ScheduleEvent::Skipped { track_id, reason, .. } = e {
+                self.skipped.push((track_id, reason));
+                if self.skipped.len() > 16 {
+                    self.skipped.remove(0);
+                }
+            }
+            self.out.events.push(PtzEvent::Schedule(e));
+        }
+    }
+
+    fn driver_failed(&mut self, t_s: f64, e: &DriverError) {
+        let msg = e.to_string();
+        self.last_error = Some(msg.clone());
+        self.out.events.push(PtzEvent::DriverFailed { t_s, error: msg });
+    }
+
+    fn finish_classify(&mut self, track_id: u64, t_s: f64) {
+        let Some(v) = self.votes.get(&track_id).copied() else { return };
+        if self.decided.contains_key(&track_id) {
+            return;
+        }
+        let omni = self.omni_class.get(&track_id).copied();
+        let hybrid = omni.and_then(|c| v.hybrid_class(c));
+        self.decided.insert(track_id, omni.is_some());
+        self.out.events.push(PtzEvent::PtzClassified { track_id, t_s, ptz_only: v.ptz_only_class(), hybrid, votes: v });
+    }
+
+    fn classify_blob(&mut self, index: u64, frame: &BgrImage, bbox: Rect, track_id: u64) -> Result<(), PtzLoopError> {
+        let cv = |e: opencv::Error| PtzLoopError::OpenCv { frame: index, reason: e.message };
+        let gray = crate::video::gray_to_mat(&frame.to_gray()).map_err(cv)?;
+        let hw = bbox.h / bbox.w.max(1e-9);
+        let route = self.models.decider.route(hw);
+        let pm = self.models.pedestrian_motorcycle.predict(&self.ex.for_route(PtzRoute::PedestrianMotorcycle).extract_mat(&gray, bbox)?)?.0;
+        let cvan = self.models.car_van.predict(&self.ex.for_route(PtzRoute::CarVan).extract_mat(&gray, bbox)?)?.0;
+        let ptz_only = if route == PtzRoute::CarVan { cvan } else { pm };
+        let omni = self.omni_class.get(&track_id).copied();
+        let hybrid_route = omni.map(PtzRoute::for_class);
+        let hybrid = hybrid_route.map(|r| if r == PtzRoute::CarVan { cvan } else { pm });
+        let v = self.votes.entry(track_id).or_default();
+        v.frames += 1;
+        v.ptz_only[ptz_only.index()] += 1;
+        v.ped_moto_svm[pm.index()] += 1;
+        v.car_van_svm[cvan.index()] += 1;
+        v.decider_car_van += (route == PtzRoute::CarVan) as u32;
+        self.job_votes += 1;
+        self.out.classified = Some((bbox, crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid }));
+        Ok(())
+    }
+
+    /// Pose for an omni point (LUT) at a zoom, if reachable.
+    fn pose_for(&self, p: Point2, zoom: f64) -> Option<PtzPose> {
+        match self.lut.lookup(p) {
+            Lookup::Reachable { pan_deg, tilt_deg, .. } => Some(PtzPose::new(pan_deg, tilt_deg, zoom.clamp(1.0, self.cfg.zoom_max))),
+            Lookup::Unreachable => None,
+        }
+    }
+
+    fn aim_point(&self, track: &OmniTrack, zoom: f64) -> Point2 {
+        let from = self.pose.unwrap_or(self.cfg.home);
+        let delay = &self.delay;
+        self.cfg.lead.aim(track.centroid, track.velocity, track.theta_deg, self.cfg.fps, |p| match self.lut.lookup(p) {
+            Lookup::Reachable { pan_deg, tilt_deg, .. } => {
+                let d = angle_diff_deg(pan_deg, from.pan_deg).abs().max((tilt_deg - from.tilt_deg).abs());
+                delay.predict_s(d) + if (zoom - from.zoom).abs() > 0.05 { 0.1 } else { 0.0 }
+            }
+            Lookup::Unreachable => delay.predict_s(0.0),
+        })
+    }
+
+    fn command(&mut self, t_s: f64, pose: PtzPose, driver: &mut dyn PtzDriver) -> bool {
+        match driver.move_absolute(pose) {
+            Ok(()) => {
+                self.cmd = Some((t_s, self.pose.unwrap_or(pose), pose));
+                self.target = Some(pose);
+                true
+            }
+            Err(e) => {
+                self.driver_failed(t_s, &e);
+                false
+            }
+        }
+    }
+
+    fn steer(&mut self, t_s: f64, omni: &OmniFrame, driver: &mut dyn PtzDriver) {
+        let job = self.sched.job();
+        let track = job.track_id().and_then(|id| omni.tracks.iter().find(|t| t.id == id));
+        match (job, track) {
+            (Job::Idle, _) => {
+                if !self.went_home {
+                    let home = self.cfg.home;
+                    self.went_home = self.command(t_s, home, driver);
+                    self.aimed_for = None;
+                }
+            }
+            (Job::Classify { .. }, Some(tr)) => {
+                if self.aimed_for == Some(job) {
+                    return; // hold still
+                }
+                let zoom = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.classify_zoom_factor).max(1.0);
+                let p = self.aim_point(tr, zoom);
+                if let Some(pose) = self.pose_for(p, zoom).or_else(|| self.pose_for(tr.centroid, zoom)) {
+                    if self.command(t_s, pose, driver) {
+                        self.aimed_for = Some(job);
+                        self.went_home = false;
+                    }
+                }
+            }
+            (Job::Follow { .. }, Some(tr)) => {
+                let zoom = if self.cfg.follow_zoom { self.zoom_law.zoom(tr.bbox.area()) } else { self.target.map_or(1.0, |t| t.zoom) };
+                let p = self.aim_point(tr, zoom);
+                let Some(pose) = self.pose_for(p, zoom).or_else(|| self.pose_for(tr.centroid, zoom)) else { return };
+                let needs = match self.target.filter(|_| self.aimed_for == Some(job)) {
+                    None => true,
+                    Some(cur) => {
+                        let half_fov = self.cfg.hfov_1x_deg / 2.0 / cur.zoom;
+                        let err = angle_diff_deg(pose.pan_deg, cur.pan_deg).abs().max((pose.tilt_deg - cur.tilt_deg).abs());
+                        err > self.cfg.follow_deadband * half_fov || (pose.zoom / cur.zoom).ln().abs() > 0.35
+                    }
+                };
+                if needs && self.command(t_s, pose, driver) {
+                    self.aimed_for = Some(job);
+                    self.went_home = false;
+                }
+            }
+            _ => {}
+        }
+    }
+}
