@@ -95,3 +95,119 @@ fn zoom_calibration_fits_a_decreasing_law() {
     assert!(rms < 0.5 && law.max_zoom <= 24.0, "{law:?} {rms}");
     assert!(fit_zoom(&zs[..2], 24.0).is_err());
 }
+
+mod ptz_loop {
+    use super::scenario;
+    use hybridcam::classify::svm::PtzClassifier;
+    use hybridcam::clock::SimClock;
+    use hybridcam::driver::sim::{InjectedFault, SimPtzDriver};
+    use hybridcam::driver::PtzDriver;
+    use hybridcam::geom::Point2;
+    use hybridcam::image::BgrImage;
+    use hybridcam::mapping::lut::Lut;
+    use hybridcam::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
+    use hybridcam::ptz::foreground::ForegroundParams;
+    use hybridcam::ptz::pipeline::{PtzEvent, PtzLoopConfig, PtzPipeline};
+    use hybridcam::ptz::scheduler::{JobKind, ScheduleEvent};
+    use hybridcam::sim::Simulator;
+    use hybridcam::track::tracker::TrackState;
+    use std::collections::HashMap;
+    use std::path::Path;
+
+    /// Omni frames made from the simulator's truth (a perfect omni loop), so this test exercises
+    /// the PTZ loop alone: tracks at the omni box centres, velocities from the previous frame.
+    fn truth_omni(sim: &Simulator, frame: u64, prev: &mut HashMap<u64, Point2>, inside: &mut HashMap<u64, bool>) -> OmniFrame {
+        let mut out = OmniFrame { frame, tracks: Vec::new(), events: Vec::new() };
+        for o in sim.truth().objects {
+            let (Some(b), Some(theta)) = (o.omni_bbox, o.omni_theta_deg) else { continue };
+            if o.visible_fraction < 0.5 {
+                continue;
+            }
+            let id = o.id as u64;
+            let c = b.center();
+            let v = prev.get(&id).map_or(Point2::new(0.0, 0.0), |p| Point2::new(c.x - p.x, c.y - p.y));
+            prev.insert(id, c);
+            let now_in = theta.abs() <= 30.0;
+            if now_in && !inside.get(&id).copied().unwrap_or(false) {
+                out.events.push(OmniEvent::EnteredRegion { track_id: id, frame, theta_deg: theta, bbox: b, centroid: c, velocity: v });
+            }
+            inside.insert(id, now_in);
+            out.tracks.push(OmniTrack {
+                id,
+                state: TrackState::Confirmed,
+                bbox: b,
+                centroid: c,
+                velocity: v,
+                theta_deg: theta,
+                in_region: now_in,
+                frame_class: None,
+                class: None,
+                votes: [0; 4],
+                blob: None,
+            });
+        }
+        out
+    }
+
+    #[test]
+    fn classify_jobs_aim_hold_classify_and_survive_driver_faults() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let lut = Lut::load(&root.join("lut/default.json")).unwrap();
+        let models = PtzClassifier::load_dir(&root.join("training/models")).unwrap();
+        let mut sim = Simulator::new(scenario(&["ptz.width=256", "ptz.height=192"])).unwrap();
+        let clock = SimClock::new(sim.time_s());
+        let mut driver = SimPtzDriver::builder(clock.clone())
+            .dynamics(sim.scenario().ptz_dynamics())
+            .home(sim.ptz_home())
+            .fail_next_commands(2, InjectedFault::Rejected { reason: "locked by another user".into() })
+            .build()
+            .unwrap();
+        let mech = driver.mechanics_handle();
+        let cfg = PtzLoopConfig {
+            foreground: ForegroundParams { min_area_px: 60.0, downscale: 2, ..Default::default() },
+            home: sim.ptz_home(),
+            ..Default::default()
+        };
+        let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+        let (mut prev, mut inside) = (HashMap::new(), HashMap::new());
+        let mut frame = BgrImage::new(0, 0);
+        let (mut started, mut failed, mut classified_events, mut moving_classified) = (0, 0, 0, 0);
+        for i in 0..250u64 {
+            let mut omni_img = BgrImage::new(0, 0);
+            sim.render_omni(&mut omni_img);
+            let omni = truth_omni(&sim, i, &mut prev, &mut inside);
+            clock.set(sim.time_s());
+            let status = driver.status();
+            let (open, close) = sim.exposure_poses(&mut mech.lock().unwrap());
+            sim.render_ptz(open, close, &mut frame);
+            let moving = status.as_ref().map(|s| s.moving).unwrap_or(true);
+            let out = ptz.process(sim.time_s(), &omni, &frame, status, &mut driver as &mut dyn PtzDriver).unwrap();
+            if moving && out.classified.is_some() {
+                moving_classified += 1;
+            }
+            for e in &out.events {
+                match e {
+                    PtzEvent::Schedule(ScheduleEvent::Started { kind: JobKind::Classify, .. }) => started += 1,
+                    PtzEvent::DriverFailed { error, .. } => {
+                        assert!(error.contains("locked by another user"), "{error}");
+                        failed += 1;
+                    }
+                    PtzEvent::PtzClassified { votes, ptz_only, .. } => {
+                        assert!(votes.frames >= 1 && ptz_only.is_some(), "{votes:?}");
+                        classified_events += 1;
+                    }
+                    _ => {}
+                }
+            }
+            sim.step();
+        }
+        assert_eq!(failed, 2, "both injected faults reported");
+        assert!(started >= 2, "classify jobs started: {started}");
+        assert!(classified_events >= 1, "no object classified in 10 s");
+        assert_eq!(moving_classified, 0, "a frame taken while moving was classified");
+        let state = serde_json::to_value(ptz.state()).unwrap();
+        assert!(state.get("job").is_some() && state["last_driver_error"].as_str().unwrap().contains("rejected"), "{state}");
+        // The move-time model learned from real moves.
+        assert!(ptz.delay_model().moves_seen() >= 1);
+    }
+}

@@ -83,6 +83,18 @@ pub enum Command {
     /// Calibrate the PTZ side on the simulated site (LUT grid samples, zoom law).
     #[command(subcommand)]
     Calib(ptz_side::CalibCommand),
+    /// Extract labelled side-view PTZ crops from simulated traffic (for `train svm`).
+    DatasetPtz {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        #[arg(long, default_value_t = 120.0)]
+        seconds: f64,
+        /// LUT file whose zoom law sets the zoom (default: the paper's law).
+        #[arg(long)]
+        lut: Option<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -115,5 +127,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Score(c) => omni::score(c),
         Command::Lut(c) => lut::run(c),
         Command::Calib(c) => ptz_side::calib(c),
+        Command::DatasetPtz { scenario, seconds, lut, out } => ptz_side::dataset_ptz(&scenario, seconds, lut.as_deref(), &out),
     }
 }

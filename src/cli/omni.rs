@@ -74,6 +74,8 @@ pub enum TrainCommand {
         #[arg(long)]
         test: Option<PathBuf>,
     },
+    /// Train the PTZ HOG+SVM classifiers and the H/W decider from `dataset-ptz` crops.
+    Svm(super::ptz_side::TrainSvmArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -182,6 +184,7 @@ pub fn dataset(scenario: &ScenarioArgs, seconds: f64, seeds: &[u64], out: &Path,
 
 pub fn train(cmd: TrainCommand) -> anyhow::Result<()> {
     match cmd {
+        TrainCommand::Svm(a) => super::ptz_side::train_svm(&a),
         TrainCommand::Knn { data, out, k, hw, test } => {
             let train_set = read_omni_dir(&data)?;
             let test_set = test.as_deref().map(read_omni_dir).transpose()?;

@@ -8,6 +8,7 @@ use hybridcam::calib::zoom::{collect_zoom_samples, fit_zoom, zoom_samples_csv, Z
 use hybridcam::calib::SimPtzSession;
 use hybridcam::class::ObjectClass;
 use hybridcam::mapping::lut::{samples_to_csv, Lut};
+use hybridcam::lockstep::ptz_dataset::{test_ptz_models, train_ptz_models, write_ptz_dataset, PtzDatasetParams};
 use hybridcam::sim::scenario::Scenario;
 use hybridcam::sim::Simulator;
 use std::path::PathBuf;
@@ -104,4 +105,50 @@ pub fn lut_check(lut: &std::path::Path, scenario: &ScenarioArgs, points: usize, 
     } else {
         print_json(&r)
     }
+}
+
+/// `hybridcam train svm` arguments.
+#[derive(Debug, clap::Args)]
+pub struct TrainSvmArgs {
+    /// `dataset-ptz` directory (crops + labels.csv); repeatable.
+    #[arg(long, required = true)]
+    pub data: Vec<PathBuf>,
+    /// Held-out `dataset-ptz` directory (other seed) to score on.
+    #[arg(long)]
+    pub test: Option<PathBuf>,
+    #[arg(long, default_value = "training/models/")]
+    pub out: PathBuf,
+    /// SVM cost C of the HOG SVMs.
+    #[arg(long, default_value_t = 0.1)]
+    pub c: f64,
+}
+
+pub fn train_svm(a: &TrainSvmArgs) -> anyhow::Result<()> {
+    let dirs: Vec<&std::path::Path> = a.data.iter().map(|d| d.as_path()).collect();
+    let hog = hybridcam::classify::svm::SvmParams { c: a.c, ..Default::default() };
+    let (models, rows, train_s) = train_ptz_models(&dirs, &hog)?;
+    models.save_dir(&a.out)?;
+    let test = a.test.as_deref().map(|t| test_ptz_models(&models, t)).transpose()?;
+    eprintln!("wrote {}", a.out.display());
+    print_json(&serde_json::json!({
+        "hog_rows": { "pedestrian_motorcycle": rows.0, "car_van": rows.1 },
+        "train_s": train_s,
+        "decider_threshold_hw": models.decider.threshold(),
+        "test": test,
+    }))
+}
+
+/// `hybridcam dataset-ptz`.
+pub fn dataset_ptz(scenario: &ScenarioArgs, seconds: f64, lut: Option<&std::path::Path>, out: &std::path::Path) -> anyhow::Result<()> {
+    let sc = scenario.load()?;
+    let law = match lut {
+        Some(p) => Lut::load(p)?.zoom_law().copied().unwrap_or_else(hybridcam::mapping::zoom::ZoomLaw::paper_default),
+        None => hybridcam::mapping::zoom::ZoomLaw::paper_default(),
+    };
+    let params = PtzDatasetParams { seconds, zoom_law: law, ..Default::default() };
+    let bar = progress_bar((seconds * 10.0) as u64, "dataset");
+    let counts = write_ptz_dataset(sc, &params, out, |t, _| bar.set_position((t * 10.0) as u64))?;
+    bar.finish_and_clear();
+    let by: std::collections::BTreeMap<&str, usize> = ObjectClass::ALL.iter().map(|c| (c.name(), counts[c.index()])).collect();
+    print_json(&serde_json::json!({ "out": out.display().to_string(), "crops": by }))
 }

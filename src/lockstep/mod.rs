@@ -7,6 +7,7 @@
 
 pub mod dataset;
 pub mod omni_eval;
+pub mod ptz_dataset;
 
 use crate::omni::pipeline::OmniConfig;
 use crate::sim::{SimError, Simulator};

@@ -90,7 +90,7 @@ impl Default for PtzLoopConfig {
             foreground: ForegroundParams::default(),
             fps: 25.0,
             follow_zoom: true,
-            classify_zoom_factor: 0.5,
+            classify_zoom_factor: 0.35,
             follow_deadband: 0.15,
             min_votes: 5,
             blob_gone_frames: 3,
