@@ -18,6 +18,7 @@
 //!   `main.rs`.
 
 pub mod app;
+pub mod calib;
 pub mod class;
 pub mod classify;
 pub mod clock;

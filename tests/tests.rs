@@ -7,3 +7,4 @@ mod tracking;
 mod classifiers;
 mod service;
 mod browser;
+mod ptz_side;

@@ -4,6 +4,7 @@ mod common;
 mod lut;
 mod omni;
 mod serve;
+mod ptz_side;
 mod sim;
 
 use clap::{Parser, Subcommand};
@@ -82,6 +83,21 @@ pub enum Command {
     Lut(lut::LutCommand),
     /// Run the live service with its web dashboard (on the simulated site by default).
     Serve(serve::ServeArgs),
+    /// Calibrate the PTZ side on the simulated site (LUT grid samples, zoom law).
+    #[command(subcommand)]
+    Calib(ptz_side::CalibCommand),
+    /// Extract labelled side-view PTZ crops from simulated traffic (for `train svm`).
+    DatasetPtz {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        #[arg(long, default_value_t = 120.0)]
+        seconds: f64,
+        /// LUT file whose zoom law sets the zoom (default: the paper's law).
+        #[arg(long)]
+        lut: Option<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -114,5 +130,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Score(c) => omni::score(c),
         Command::Lut(c) => lut::run(c),
         Command::Serve(a) => serve::run(a),
+        Command::Calib(c) => ptz_side::calib(c),
+        Command::DatasetPtz { scenario, seconds, lut, out } => ptz_side::dataset_ptz(&scenario, seconds, lut.as_deref(), &out),
     }
 }

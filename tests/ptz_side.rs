@@ -1,0 +1,213 @@
+//! Integration tests: ptz_side — calibration (LUT grid, zoom law), the PTZ loop, SVM data, the
+//! hybrid evaluation. Small PTZ frames and coarse grids keep them fast.
+
+use hybridcam::calib::grid::{calibrate_grid, check_lut, find_marker, GridCalibParams};
+use hybridcam::calib::zoom::{collect_zoom_samples, fit_zoom, ZoomCalibParams};
+use hybridcam::calib::SimPtzSession;
+use hybridcam::class::ObjectClass;
+use hybridcam::image::BgrImage;
+use hybridcam::mapping::lut::{samples_from_csv, samples_to_csv, Lut};
+use hybridcam::sim::scenario::Scenario;
+use hybridcam::sim::Simulator;
+use std::path::Path;
+
+fn scenario(sets: &[&str]) -> Scenario {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    match Scenario::load(&Scenario::default_path(), Some(3), &sets) {
+        Ok(s) => s,
+        Err(e) => panic!("{e}"),
+    }
+}
+
+/// A quarter-size PTZ (same field of view) on a quiet road.
+const SMALL_QUIET: [&str; 6] = [
+    "ptz.width=256",
+    "ptz.height=192",
+    "traffic.car.rate_per_min=0",
+    "traffic.van.rate_per_min=0",
+    "traffic.motorcycle.rate_per_min=0",
+    "traffic.pedestrian.rate_per_min=0",
+];
+
+#[test]
+fn marker_detection_finds_a_magenta_disc_only() {
+    let mut img = BgrImage::new(64, 48);
+    for y in 0..48 {
+        for x in 0..64 {
+            img.set(x, y, [120, 200, 40]); // grass-ish
+        }
+    }
+    assert!(find_marker(&img).is_none());
+    for y in 10..14 {
+        for x in 20..26 {
+            img.set(x, y, [230, 10, 220]);
+        }
+    }
+    let m = find_marker(&img).unwrap();
+    assert!((m.centroid.x - 23.0).abs() < 1e-9 && (m.centroid.y - 12.0).abs() < 1e-9, "{m:?}");
+    assert_eq!((m.pixels, m.width_px, m.height_px, m.touches_border), (24, 6.0, 4.0, false));
+}
+
+#[test]
+fn grid_calibration_centres_markers_and_the_lut_points_within_a_degree() {
+    let sim = Simulator::new(scenario(&SMALL_QUIET)).unwrap();
+    let mut session = SimPtzSession::new(sim).unwrap();
+    let params = GridCalibParams { step_px: 48.0, ..Default::default() };
+    let mut calls = 0;
+    let (spec, samples, report) = calibrate_grid(&mut session, &params, |_, _| calls += 1).unwrap();
+    assert!(report.road_points >= 15, "{report:?}");
+    // At 256x192 a few far markers stay too small to centre to 0.5 px (122 of 123 at 1024x768).
+    assert!(report.valid as f64 >= 0.9 * (report.road_points + report.margin_points) as f64, "{report:?}");
+    assert_eq!(calls, report.road_points + report.margin_points);
+    // Round trip through the samples CSV, then the LUT.
+    let (spec2, back) = samples_from_csv(Path::new("mem.csv"), &samples_to_csv(&spec, &samples)).unwrap();
+    let lut = Lut::build(spec2, &back, "mem.csv").unwrap();
+    let check = check_lut(&lut, &session.sim, 400, 1).unwrap();
+    // A 48 px grid is coarse; the shipped 24 px one is checked by `lut check` (README figures).
+    assert!(check.mean_error_deg < 1.5 && check.p95_error_deg < 6.0 && check.coverage > 0.9, "{check:?}");
+    // A LUT with no valid point serves nothing.
+    let empty = Lut::build(spec, &[], "none").unwrap();
+    let c = check_lut(&empty, &session.sim, 50, 1).unwrap();
+    assert_eq!((c.reachable, c.coverage), (0, 0.0));
+}
+
+#[test]
+fn shipped_lut_loads_with_a_zoom_law() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("lut/default.json");
+    let lut = Lut::load(&path).unwrap();
+    let (valid, all) = lut.valid_points();
+    assert!(valid > 80 && all == 483, "{valid}/{all}");
+    let law = lut.zoom_law().expect("lut/default.json carries the fitted zoom law");
+    assert!(law.zoom(50.0) > law.zoom(3000.0));
+}
+
+#[test]
+fn zoom_calibration_fits_a_decreasing_law() {
+    let mut sim = Simulator::new(scenario(&["ptz.width=256", "ptz.height=192"])).unwrap();
+    let p = ZoomCalibParams { samples: 25, max_seconds: 60.0, class: ObjectClass::Car, ..Default::default() };
+    let zs = collect_zoom_samples(&mut sim, &p, |_, _| {}).unwrap();
+    assert!(zs.len() >= 10, "{}", zs.len());
+    // Bigger in the omni image = nearer = less zoom (samples sorted by area, compare the ends).
+    let mut sorted = zs.clone();
+    sorted.sort_by(|a, b| a.area_px2.total_cmp(&b.area_px2));
+    assert!(sorted[0].zoom > sorted[sorted.len() - 1].zoom, "{sorted:?}");
+    let (law, rms) = fit_zoom(&zs, 24.0).unwrap();
+    assert!(rms < 0.5 && law.max_zoom <= 24.0, "{law:?} {rms}");
+    assert!(fit_zoom(&zs[..2], 24.0).is_err());
+}
+
+mod ptz_loop {
+    use super::scenario;
+    use hybridcam::classify::svm::PtzClassifier;
+    use hybridcam::clock::SimClock;
+    use hybridcam::driver::sim::{InjectedFault, SimPtzDriver};
+    use hybridcam::driver::PtzDriver;
+    use hybridcam::geom::Point2;
+    use hybridcam::image::BgrImage;
+    use hybridcam::mapping::lut::Lut;
+    use hybridcam::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
+    use hybridcam::ptz::foreground::ForegroundParams;
+    use hybridcam::ptz::pipeline::{PtzEvent, PtzLoopConfig, PtzPipeline};
+    use hybridcam::ptz::scheduler::{JobKind, ScheduleEvent};
+    use hybridcam::sim::Simulator;
+    use hybridcam::track::tracker::TrackState;
+    use std::collections::HashMap;
+    use std::path::Path;
+
+    /// Omni frames made from the simulator's truth (a perfect omni loop), so this test exercises
+    /// the PTZ loop alone: tracks at the omni box centres, velocities from the previous frame.
+    fn truth_omni(sim: &Simulator, frame: u64, prev: &mut HashMap<u64, Point2>, inside: &mut HashMap<u64, bool>) -> OmniFrame {
+        let mut out = OmniFrame { frame, tracks: Vec::new(), events: Vec::new() };
+        for o in sim.truth().objects {
+            let (Some(b), Some(theta)) = (o.omni_bbox, o.omni_theta_deg) else { continue };
+            if o.visible_fraction < 0.5 {
+                continue;
+            }
+            let id = o.id as u64;
+            let c = b.center();
+            let v = prev.get(&id).map_or(Point2::new(0.0, 0.0), |p| Point2::new(c.x - p.x, c.y - p.y));
+            prev.insert(id, c);
+            let now_in = theta.abs() <= 30.0;
+            if now_in && !inside.get(&id).copied().unwrap_or(false) {
+                out.events.push(OmniEvent::EnteredRegion { track_id: id, frame, theta_deg: theta, bbox: b, centroid: c, velocity: v });
+            }
+            inside.insert(id, now_in);
+            out.tracks.push(OmniTrack {
+                id,
+                state: TrackState::Confirmed,
+                bbox: b,
+                centroid: c,
+                velocity: v,
+                theta_deg: theta,
+                in_region: now_in,
+                frame_class: None,
+                class: None,
+                votes: [0; 4],
+                blob: None,
+            });
+        }
+        out
+    }
+
+    #[test]
+    fn classify_jobs_aim_hold_classify_and_survive_driver_faults() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let lut = Lut::load(&root.join("lut/default.json")).unwrap();
+        let models = PtzClassifier::load_dir(&root.join("training/models")).unwrap();
+        let mut sim = Simulator::new(scenario(&["ptz.width=256", "ptz.height=192"])).unwrap();
+        let clock = SimClock::new(sim.time_s());
+        let mut driver = SimPtzDriver::builder(clock.clone())
+            .dynamics(sim.scenario().ptz_dynamics())
+            .home(sim.ptz_home())
+            .fail_next_commands(2, InjectedFault::Rejected { reason: "locked by another user".into() })
+            .build()
+            .unwrap();
+        let mech = driver.mechanics_handle();
+        let cfg = PtzLoopConfig {
+            foreground: ForegroundParams { min_area_px: 60.0, downscale: 2, ..Default::default() },
+            home: sim.ptz_home(),
+            ..Default::default()
+        };
+        let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+        let (mut prev, mut inside) = (HashMap::new(), HashMap::new());
+        let mut frame = BgrImage::new(0, 0);
+        let (mut started, mut failed, mut classified_events, mut moving_classified) = (0, 0, 0, 0);
+        for i in 0..250u64 {
+            let mut omni_img = BgrImage::new(0, 0);
+            sim.render_omni(&mut omni_img);
+            let omni = truth_omni(&sim, i, &mut prev, &mut inside);
+            clock.set(sim.time_s());
+            let status = driver.status();
+            let (open, close) = sim.exposure_poses(&mut mech.lock().unwrap());
+            sim.render_ptz(open, close, &mut frame);
+            let moving = status.as_ref().map(|s| s.moving).unwrap_or(true);
+            let out = ptz.process(sim.time_s(), &omni, &frame, status, &mut driver as &mut dyn PtzDriver).unwrap();
+            if moving && out.classified.is_some() {
+                moving_classified += 1;
+            }
+            for e in &out.events {
+                match e {
+                    PtzEvent::Schedule(ScheduleEvent::Started { kind: JobKind::Classify, .. }) => started += 1,
+                    PtzEvent::DriverFailed { error, .. } => {
+                        assert!(error.contains("locked by another user"), "{error}");
+                        failed += 1;
+                    }
+                    PtzEvent::PtzClassified { votes, ptz_only, .. } => {
+                        assert!(votes.frames >= 1 && ptz_only.is_some(), "{votes:?}");
+                        classified_events += 1;
+                    }
+                    _ => {}
+                }
+            }
+            sim.step();
+        }
+        assert_eq!(failed, 2, "both injected faults reported");
+        assert!(started >= 2, "classify jobs started: {started}");
+        assert!(classified_events >= 1, "no object classified in 10 s");
+        assert_eq!(moving_classified, 0, "a frame taken while moving was classified");
+        let state = serde_json::to_value(ptz.state()).unwrap();
+        assert!(state.get("job").is_some() && state["last_driver_error"].as_str().unwrap().contains("rejected"), "{state}");
+        // The move-time model learned from real moves.
+        assert!(ptz.delay_model().moves_seen() >= 1);
+    }
+}
