@@ -3,7 +3,7 @@
 CARGO ?= cargo
 DEMO_OUT ?= out/demo
 
-.PHONY: demo test deps bench eval model
+.PHONY: demo render test deps bench eval model
 HYBRIDCAM = $(CARGO) run --release --quiet --bin hybridcam --
 TRAIN_SEEDS ?= 1,2,3,4,5,6
 TEST_SEEDS ?= 101,102,103,104,105,106
@@ -11,8 +11,13 @@ DATA_SECONDS ?= 300
 deps:
 	@scripts/install-deps.sh
 
+# Runs the service on the built-in simulated site; the dashboard is at http://127.0.0.1:8080/
+# (Ctrl-C stops it). `make render` writes a short video pair of the site instead.
 demo: deps
 	$(CARGO) build --release --bin hybridcam
+	$(CARGO) run --release --bin hybridcam -- serve
+
+render: deps
 	$(CARGO) run --release --bin hybridcam -- sim render --seconds 20 --out $(DEMO_OUT)
 
 test: deps
