@@ -5,6 +5,7 @@ mod sim_site;
 mod omni_pipeline;
 mod tracking;
 mod classifiers;
+mod cli;
 mod service;
 mod browser;
 mod ptz_side;
