@@ -222,6 +222,9 @@ pub struct PtzPipeline<'m> {
     /// The job the current target was computed for (classify aims once per job).
     aimed_for: Option<Job>,
     went_home: bool,
+    /// The job as of the last omni frame ingested (a change finalises a classify job, whether
+    /// the scheduler or an operator command changed it).
+    job_seen: Job,
     was_moving: bool,
     pose: Option<PtzPose>,
     last_blob: Option<Rect>,
@@ -253,6 +256,7 @@ impl<'m> PtzPipeline<'m> {
             cmd: None,
             aimed_for: None,
             went_home: false,
+            job_seen: Job::Idle,
             was_moving: false,
             pose: None,
             last_blob: None,
@@ -312,19 +316,7 @@ impl<'m> PtzPipeline<'m> {
         self.t_s = t_s;
         let index = self.frame;
         self.frame += 1;
-        // Omni classes (for hybrid answers) and the scheduler.
-        for e in &omni.events {
-            if let OmniEvent::Classified { track_id, class: Some(c), .. } = *e {
-                self.omni_class.insert(track_id, c);
-                if let (Some(v), false) = (self.votes.get(&track_id), self.decided.get(&track_id).copied().unwrap_or(false)) {
-                    self.decided.insert(track_id, true);
-                    self.out.events.push(PtzEvent::HybridDecided { track_id, t_s, omni: c, hybrid: v.hybrid_class(c) });
-                }
-            }
-        }
-        let before = self.sched.job();
-        let ev = self.sched.on_omni(t_s, omni);
-        self.push_schedule(ev);
+        self.ingest_omni(t_s, omni);
         // Driver status: settle times feed the move-time model.
         let (moving, pose) = match &status {
             Ok(s) => (s.moving, Some(s.pose)),
@@ -340,15 +332,6 @@ impl<'m> PtzPipeline<'m> {
         }
         self.was_moving = moving;
         self.pose = pose;
-        // A classify job that ended (or was preempted) finalises its votes.
-        let job = self.sched.job();
-        if before != job {
-            if let Job::Classify { track_id, .. } = before {
-                self.finish_classify(track_id, t_s);
-            }
-            self.job_votes = 0;
-            self.blob_gone = 0;
-        }
         self.steer(t_s, omni, driver);
         // Foreground and classification on still frames of a classify or follow job.
         let r = self.fg.feed(frame, moving)?;
@@ -378,6 +361,64 @@ impl<'m> PtzPipeline<'m> {
             }
         }
         Ok(&self.out)
+    }
+
+    /// An omni frame for which no PTZ frame is processed (the caller fell behind): the scheduler
+    /// and the omni classes still see it, so no region entry or omni class is missed. Returns
+    /// what it produced (schedule events, hybrid answers, a finished classify job).
+    pub fn observe_omni(&mut self, t_s: f64, omni: &OmniFrame) -> Vec<PtzEvent> {
+        self.out = PtzOutput::default();
+        self.t_s = t_s;
+        self.ingest_omni(t_s, omni);
+        std::mem::take(&mut self.out.events)
+    }
+
+    /// Operator action: follow jobs on or off.
+    pub fn set_follow_enabled(&mut self, enabled: bool, t_s: f64) -> Vec<PtzEvent> {
+        self.sched.set_follow_enabled(enabled, t_s).into_iter().map(PtzEvent::Schedule).collect()
+    }
+
+    /// Operator action: zoom by the zoom law while following (else keep the current zoom).
+    pub fn set_follow_zoom(&mut self, enabled: bool) {
+        self.cfg.follow_zoom = enabled;
+    }
+
+    pub fn config(&self) -> &PtzLoopConfig {
+        &self.cfg
+    }
+
+    /// Someone else moved the camera (an operator's point or home command): the current job is
+    /// aimed afresh, and idle sends the camera home again, once the loop steers again.
+    pub fn release_aim(&mut self) {
+        self.aimed_for = None;
+        self.target = None;
+        self.went_home = false;
+    }
+
+    /// Omni classes (for hybrid answers), the scheduler, and the end of a classify job.
+    fn ingest_omni(&mut self, t_s: f64, omni: &OmniFrame) {
+        for e in &omni.events {
+            if let OmniEvent::Classified { track_id, class: Some(c), .. } = *e {
+                self.omni_class.insert(track_id, c);
+                if let (Some(v), false) = (self.votes.get(&track_id), self.decided.get(&track_id).copied().unwrap_or(false)) {
+                    self.decided.insert(track_id, true);
+                    self.out.events.push(PtzEvent::HybridDecided { track_id, t_s, omni: c, hybrid: v.hybrid_class(c) });
+                }
+            }
+        }
+        let before = self.job_seen;
+        let ev = self.sched.on_omni(t_s, omni);
+        self.push_schedule(ev);
+        // A classify job that ended (or was preempted) finalises its votes.
+        let job = self.sched.job();
+        self.job_seen = job;
+        if before != job {
+            if let Job::Classify { track_id, .. } = before {
+                self.finish_classify(track_id, t_s);
+            }
+            self.job_votes = 0;
+            self.blob_gone = 0;
+        }
     }
 
     fn push_schedule(&mut self, ev: Vec<ScheduleEvent>) {
