@@ -8,23 +8,26 @@
 //!   fast as it can with no sleeping (tests). It runs the [`OmniPipeline`], matches tracks to the
 //!   ground truth, keeps the classification [`Journal`], publishes an [`OmniSnapshot`] per frame and
 //!   hands every omni result to the PTZ actor through a bounded queue it never waits on.
-//! - **ptz** — the actor: the only owner of the [`PtzDriver`]. It runs the [`Scheduler`], executes
-//!   operator commands from the bounded `mpsc`, renders the PTZ camera from the driver's mechanics
-//!   and publishes a [`PtzSnapshot`]. It has its *own* `Simulator` of the same scenario: the
+//! - **ptz** — the actor: the only owner of the [`PtzDriver`]. It runs the PTZ loop
+//!   ([`PtzPipeline`]: scheduler, lead, zoom law, MOG2 + HOG/SVM), executes operator commands from
+//!   the bounded `mpsc`, renders the PTZ camera from the driver's mechanics and publishes a
+//!   [`PtzSnapshot`]; its PTZ-only and hybrid answers go to the hub as events and back to the
+//!   omni thread, which owns the classification log. It has its *own* `Simulator` of the same scenario: the
 //!   simulator is deterministic, so both copies hold the same world at the same frame index, and
 //!   neither camera ever waits for a lock the other holds while rendering (two cameras, one world,
 //!   no shared mutable state but the PTZ mechanics the driver shares with the renderer).
 //! - **omni-jpeg / ptz-jpeg** — encode the latest frame with OpenCV, only while someone watches and
 //!   at most once per frame; a busy encoder makes the loop skip a frame, never wait.
 //!
-//! Where the PTZ loop (`crate::ptz::pipeline`: MOG2 + HOG/SVM, lead, zoom law) plugs in:
-//! [`PtzActor::steer`] is the seam. Until then it aims at the served track's centroid through the
-//! LUT (or, on the simulated site without a LUT file, the simulator's own geometry — a documented
-//! fallback that a real site does not have), zooms by the zoom law while following, and ends a
-//! classify job when its object leaves the region.
+//! Without a LUT or without the PTZ models the actor falls back to placeholder steering
+//! ([`PtzActor::steer`], with a warning at start-up): it aims at the served track's centroid
+//! through the LUT (or, on the simulated site without a LUT file, the simulator's own geometry — a
+//! documented fallback that a real site does not have), zooms by the zoom law while following,
+//! ends a classify job when its object leaves the region, and classifies nothing.
 
 use crate::class::ObjectClass;
 use crate::classify::knn::KnnModel;
+use crate::classify::svm::PtzClassifier;
 use crate::clock::SimClock;
 use crate::config::{Config, PtzConfig};
 use crate::dashboard::hub::{
@@ -39,6 +42,7 @@ use crate::lockstep::omni_config_for;
 use crate::mapping::lut::{Lookup, Lut};
 use crate::mapping::zoom::ZoomLaw;
 use crate::omni::pipeline::{OmniError, OmniEvent, OmniFrame, OmniPipeline, StageTimes};
+use crate::ptz::pipeline::{PtzEvent, PtzLoopConfig, PtzLoopError, PtzPipeline};
 use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerError};
 use crate::sim::camera::{FisheyeCamera, PtzRig};
 use crate::sim::scenario::Scenario;
@@ -56,6 +60,10 @@ use tokio::sync::{broadcast, mpsc, watch};
 
 /// Omni results queued for the PTZ actor before the omni loop starts dropping them.
 const PTZ_QUEUE: usize = 64;
+/// PTZ answers queued for the omni thread's log (it drains them every frame).
+const ANSWER_QUEUE: usize = 64;
+/// PTZ answers kept for objects the log has no record of yet.
+const PENDING_ANSWERS: usize = 256;
 /// Skipped jobs shown on the dashboard.
 const SKIPPED_SHOWN: usize = 8;
 /// Frames per health window (fps and stage latencies are means over it).
@@ -70,6 +78,8 @@ pub enum AppError {
     Omni(#[from] OmniError),
     #[error("PTZ scheduler: {0}")]
     Scheduler(#[from] SchedulerError),
+    #[error("PTZ loop: {0}")]
+    PtzLoop(#[from] PtzLoopError),
     #[error("PTZ dynamics: {0}")]
     Dynamics(#[from] DynamicsError),
     #[error("PTZ driver at start-up: {0}")]
@@ -101,6 +111,9 @@ pub struct Site {
     pub model: KnnModel,
     /// `None`: point commands use the simulator's geometry.
     pub lut: Option<Lut>,
+    /// H/W decider and SVMs of the PTZ loop. Without them (or without a LUT) the PTZ actor steers
+    /// with a placeholder and classifies nothing.
+    pub ptz_models: Option<PtzClassifier>,
 }
 
 /// What [`App::join`] reports.
@@ -152,10 +165,25 @@ impl App {
             .home(ptz_sim.ptz_home())
             .build()?;
         let mech = driver.mechanics_handle();
-        let aim = match site.lut {
-            Some(lut) => Aim::Lut(lut),
-            None => Aim::SimGeometry { omni: ptz_sim.omni_camera().clone(), rig: ptz_sim.ptz_rig().clone() },
+        let loop_cfg = PtzLoopConfig {
+            scheduler: cfg.ptz.scheduler,
+            fps: ptz_sim.fps(),
+            follow_zoom: cfg.ptz.zoom_follow,
+            hfov_1x_deg: ptz_sim.ptz_rig().hfov_deg,
+            zoom_max: driver.limits().zoom_max,
+            home: ptz_sim.ptz_home(),
+            ..Default::default()
         };
+        let (lut, ptz_models) = (site.lut, site.ptz_models);
+        match (&lut, &ptz_models) {
+            // Fail now, not on the thread, if the loop cannot be built.
+            (Some(l), Some(m)) => drop(PtzPipeline::new(loop_cfg, l, m)?),
+            (l, _) => tracing::warn!(
+                "PTZ loop disabled ({}): placeholder steering, no PTZ-only or hybrid classes",
+                if l.is_none() { "no LUT" } else { "no PTZ models" }
+            ),
+        }
+        let (answers_tx, answers_rx) = std_mpsc::sync_channel::<PtzAnswerMsg>(ANSWER_QUEUE);
 
         let (omni_enc_tx, omni_enc_rx) = std_mpsc::sync_channel::<(u64, BgrImage)>(1);
         let (ptz_enc_tx, ptz_enc_rx) = std_mpsc::sync_channel::<(u64, BgrImage)>(1);
@@ -186,40 +214,57 @@ impl App {
             events: p.events.clone(),
             encoder: omni_enc_tx,
             to_ptz,
+            answers: answers_rx,
             metrics: Arc::clone(&p.metrics),
         };
         let model = site.model;
         let stop_o = Arc::clone(&stop);
         let omni = spawn("omni", move || omni_loop(omni_sim, &model, omni_cfg, geometry, pacing, &stop_o, omni_out))?;
 
-        let actor = PtzActor {
-            driver: Box::new(driver),
-            clock,
-            camera: SimPtzCamera { sim: ptz_sim, mech, buf: BgrImage::new(0, 0) },
-            scheduler,
-            zoom_law: aim.zoom_law(),
-            aim,
-            cfg: cfg.ptz.clone(),
-            zoom_follow: cfg.ptz.zoom_follow,
-            manual: None,
-            tracks: Vec::new(),
-            t_s: 0.0,
-            frame: 0,
-            skipped: VecDeque::new(),
-            skipped_total: 0,
-            moves: 0,
-            commanded: None,
-            last_job: Job::Idle,
-            driver_view: DriverView { ok: true, ..Default::default() },
-            status: None,
-            health: HealthMeter::new(),
-            events: p.events,
-            snapshot: p.ptz,
-            encoder: ptz_enc_tx,
-            metrics: Arc::clone(&p.metrics),
-        };
         let commands = p.commands;
-        let ptz = spawn("ptz", move || actor.run(from_omni, commands))?;
+        let zoom_follow = cfg.ptz.zoom_follow;
+        let ptz_cfg = cfg.ptz.clone();
+        let (events, snapshot, metrics) = (p.events, p.ptz, Arc::clone(&p.metrics));
+        let ptz = spawn("ptz", move || {
+            let ptz_loop = match (&lut, &ptz_models) {
+                (Some(l), Some(m)) => Some(PtzPipeline::new(loop_cfg, l, m)?),
+                _ => None,
+            };
+            let aim = match &lut {
+                Some(lut) => Aim::Lut(lut),
+                None => Aim::SimGeometry { omni: ptz_sim.omni_camera().clone(), rig: ptz_sim.ptz_rig().clone() },
+            };
+            let actor = PtzActor {
+                driver: Box::new(driver),
+                clock,
+                camera: SimPtzCamera { sim: ptz_sim, mech, buf: BgrImage::new(0, 0) },
+                ptz_loop,
+                scheduler,
+                zoom_law: aim.zoom_law(),
+                aim,
+                cfg: ptz_cfg,
+                zoom_follow,
+                manual: None,
+                tracks: Vec::new(),
+                t_s: 0.0,
+                frame: 0,
+                skipped: VecDeque::new(),
+                skipped_total: 0,
+                moves: 0,
+                commanded: None,
+                last_job: Job::Idle,
+                driver_view: DriverView { ok: true, ..Default::default() },
+                status: None,
+                ptz_class: None,
+                health: HealthMeter::new(),
+                events,
+                answers: answers_tx,
+                snapshot,
+                encoder: ptz_enc_tx,
+                metrics,
+            };
+            actor.run(from_omni, commands)
+        })?;
         Ok(App { hub, stop, omni: Some(omni), ptz: Some(ptz), encoders })
     }
 
@@ -312,7 +357,17 @@ struct OmniOut {
     events: broadcast::Sender<HubEvent>,
     encoder: SyncSender<(u64, BgrImage)>,
     to_ptz: SyncSender<OmniMsg>,
+    /// PTZ-only and hybrid answers for the log.
+    answers: std_mpsc::Receiver<PtzAnswerMsg>,
     metrics: Arc<Metrics>,
+}
+
+/// The PTZ loop's answers for one object, for the omni thread's log.
+#[derive(Debug, Clone, Copy)]
+struct PtzAnswerMsg {
+    track_id: u64,
+    ptz_only: Option<ObjectClass>,
+    hybrid: Option<ObjectClass>,
 }
 
 /// One omni result for the PTZ actor.
@@ -407,6 +462,8 @@ fn omni_loop(
     let mut meter = HealthMeter::new();
     let mut journal = Journal::default();
     let mut truth_of: HashMap<u64, ObjectClass> = HashMap::new();
+    // PTZ answers that came before the object's record (track ids grow: oldest first).
+    let mut pending: BTreeMap<u64, PtzAnswerMsg> = BTreeMap::new();
     let mut processed = 0u64;
     loop {
         if stop.load(Ordering::Acquire) {
@@ -454,18 +511,31 @@ fn omni_loop(
             tracks.push(TrackView { track: *t, truth: truth_of.get(&t.id).copied() });
         }
         let mut journal_changed = journal.sample(t_s);
+        for a in out.answers.try_iter() {
+            if journal.ptz_answer(a.track_id, a.ptz_only, a.hybrid) {
+                journal_changed = true;
+            } else {
+                let slot = pending.entry(a.track_id).or_insert(PtzAnswerMsg { ptz_only: None, hybrid: None, ..a });
+                slot.ptz_only = a.ptz_only.or(slot.ptz_only);
+                slot.hybrid = a.hybrid.or(slot.hybrid);
+                if pending.len() > PENDING_ANSWERS {
+                    pending.pop_first();
+                }
+            }
+        }
         for e in &frame.events {
             let _ = out.events.send(HubEvent::OmniEvent { t_s, event: *e });
             match *e {
                 OmniEvent::Classified { track_id, frame, class, votes } => {
+                    let ptz = pending.remove(&track_id);
                     let record = ClassRecord {
                         track_id,
                         frame,
                         t_s,
                         omni: class,
                         votes,
-                        ptz_only: None,
-                        hybrid: None,
+                        ptz_only: ptz.and_then(|a| a.ptz_only),
+                        hybrid: ptz.and_then(|a| a.hybrid),
                         truth: truth_of.get(&track_id).copied(),
                     };
                     journal.push(record);
@@ -554,14 +624,14 @@ pub fn encode_jpeg(img: &BgrImage, quality: i32, max_width: usize) -> Result<Vec
 }
 
 /// Omni pixel → PTZ pan/tilt.
-enum Aim {
-    Lut(Lut),
+enum Aim<'m> {
+    Lut(&'m Lut),
     /// The simulated site's own cameras: the ground point under the pixel, aimed at by the rig.
     /// Only for the simulated site when no LUT file was built.
     SimGeometry { omni: FisheyeCamera, rig: PtzRig },
 }
 
-impl Aim {
+impl Aim<'_> {
     fn name(&self) -> &'static str {
         match self {
             Aim::Lut(_) => "lut",
@@ -610,13 +680,15 @@ impl SimPtzCamera {
 }
 
 /// The PTZ actor: the one owner of the driver.
-struct PtzActor {
+struct PtzActor<'m> {
     driver: Box<dyn PtzDriver>,
     /// The driver's clock: simulated time of the PTZ frame being handled.
     clock: SimClock,
     camera: SimPtzCamera,
+    /// The PTZ loop; `None`: placeholder steering with `scheduler`.
+    ptz_loop: Option<PtzPipeline<'m>>,
     scheduler: Scheduler,
-    aim: Aim,
+    aim: Aim<'m>,
     zoom_law: ZoomLaw,
     cfg: PtzConfig,
     zoom_follow: bool,
@@ -633,14 +705,17 @@ struct PtzActor {
     last_job: Job,
     driver_view: DriverView,
     status: Option<crate::driver::PtzStatus>,
+    /// The PTZ loop's class of the object it serves, with that object's track id.
+    ptz_class: Option<(u64, ObjectClass)>,
     health: HealthMeter,
     events: broadcast::Sender<HubEvent>,
+    answers: SyncSender<PtzAnswerMsg>,
     snapshot: watch::Sender<Arc<PtzSnapshot>>,
     encoder: SyncSender<(u64, BgrImage)>,
     metrics: Arc<Metrics>,
 }
 
-impl PtzActor {
+impl PtzActor<'_> {
     fn run(mut self, omni: std_mpsc::Receiver<OmniMsg>, mut commands: mpsc::Receiver<PtzRequest>) -> Result<(u64, bool), AppError> {
         self.publish();
         loop {
@@ -656,16 +731,16 @@ impl PtzActor {
             let mut batch = vec![first];
             batch.extend(omni.try_iter());
             let dropped = batch.len() as u64 - 1;
+            let Some(last) = batch.pop() else { continue };
+            // Omni frames the PTZ could not keep up with: scheduled, not rendered.
             for m in &batch {
                 self.set_time(m.t_s);
-                let ev = self.scheduler.on_omni(m.t_s, &m.omni);
-                self.schedule_events(ev);
+                self.observe(&m.omni);
             }
-            let Some(last) = batch.pop() else { continue };
-            self.tracks = last.omni.tracks;
+            self.set_time(last.t_s);
             self.frame = last.frame;
             self.health.health.dropped_frames += dropped;
-            self.step(last.frame);
+            self.step(&last);
         }
         // Shutdown: the omni loop is gone. Answer queued commands, then go home.
         commands.close();
@@ -682,35 +757,133 @@ impl PtzActor {
         self.clock.set(t_s);
     }
 
-    /// One PTZ frame: steer, render, publish.
-    fn step(&mut self, frame: u64) {
-        let t0 = Instant::now();
-        self.steer();
-        let t1 = Instant::now();
-        let img = self.camera.render(frame);
-        if self.metrics.viewers(Camera::Ptz) > 0 {
-            let _ = self.encoder.try_send((frame, img.clone()));
+    /// An omni frame without a PTZ frame (the actor fell behind, or an operator holds the PTZ).
+    fn observe(&mut self, omni: &OmniFrame) {
+        match self.ptz_loop.as_mut() {
+            Some(pl) => {
+                let ev = pl.observe_omni(self.t_s, omni);
+                self.ptz_events(ev);
+            }
+            None => {
+                let ev = self.scheduler.on_omni(self.t_s, omni);
+                self.schedule_events(ev);
+            }
         }
-        let t2 = Instant::now();
-        self.status = self.call(|d| d.status()).ok();
-        self.health.frame(&[("steer", (t1 - t0).as_nanos() as u64), ("render", (t2 - t1).as_nanos() as u64)]);
+    }
+
+    /// One PTZ frame: steer, render, publish.
+    fn step(&mut self, m: &OmniMsg) {
+        if self.ptz_loop.is_some() {
+            self.step_loop(m);
+        } else {
+            self.observe(&m.omni);
+            self.tracks.clone_from(&m.omni.tracks);
+            let t0 = Instant::now();
+            self.steer();
+            let t1 = Instant::now();
+            let img = self.camera.render(m.frame);
+            if self.metrics.viewers(Camera::Ptz) > 0 {
+                let _ = self.encoder.try_send((m.frame, img.clone()));
+            }
+            let t2 = Instant::now();
+            self.status = self.call(|d| d.status()).ok();
+            self.health.frame(&[("steer", (t1 - t0).as_nanos() as u64), ("render", (t2 - t1).as_nanos() as u64)]);
+        }
         self.publish();
+    }
+
+    /// One PTZ frame through the PTZ loop: the driver's status for this exposure, the frame
+    /// rendered from the exposure's poses, then the loop (which steers). While an operator holds
+    /// the camera the loop only schedules.
+    fn step_loop(&mut self, m: &OmniMsg) {
+        let t0 = Instant::now();
+        let status = self.driver.status();
+        // A failed status call is reported by the loop (as a driver failure event).
+        if status.is_ok() {
+            self.driver_view.ok = true;
+        }
+        self.status = status.as_ref().ok().copied();
+        let img = self.camera.render(m.frame);
+        if self.metrics.viewers(Camera::Ptz) > 0 {
+            let _ = self.encoder.try_send((m.frame, img.clone()));
+        }
+        let t1 = Instant::now();
+        if self.manual_active() {
+            self.observe(&m.omni);
+            self.health.frame(&[("render", (t1 - t0).as_nanos() as u64)]);
+            return;
+        }
+        self.manual = None;
+        let Some(pl) = self.ptz_loop.as_mut() else { return };
+        let target_before = pl.state().target;
+        let result = pl.process(self.t_s, &m.omni, &self.camera.buf, status, self.driver.as_mut());
+        let (events, classified) = match result {
+            Ok(out) => (out.events.clone(), out.classified),
+            Err(e) => {
+                tracing::error!("PTZ frame {}: {e}", m.frame);
+                self.health.health.errors += 1;
+                (Vec::new(), None)
+            }
+        };
+        let state = pl.state();
+        if state.target.is_some() && state.target != target_before {
+            self.moves += 1;
+        }
+        let served = state.job.track_id();
+        if self.ptz_class.is_some_and(|(id, _)| Some(id) != served) {
+            self.ptz_class = None;
+        }
+        if let (Some((_, a)), Some(id)) = (classified, served) {
+            self.ptz_class = Some((id, a.hybrid.unwrap_or(a.ptz_only)));
+        }
+        self.ptz_events(events);
+        self.health.frame(&[("render", (t1 - t0).as_nanos() as u64), ("ptz_loop", t1.elapsed().as_nanos() as u64)]);
+    }
+
+    /// Hands the PTZ loop's events on: schedule decisions and answers to the hub, answers to the
+    /// omni thread's log, driver failures to the driver's health.
+    fn ptz_events(&mut self, events: Vec<PtzEvent>) {
+        for e in events {
+            match e {
+                PtzEvent::Schedule(ev) => self.schedule_events(vec![ev]),
+                PtzEvent::PtzClassified { track_id, t_s, ptz_only, hybrid, .. } => self.answer(track_id, t_s, ptz_only, hybrid),
+                PtzEvent::HybridDecided { track_id, t_s, hybrid, .. } => self.answer(track_id, t_s, None, hybrid),
+                PtzEvent::DriverFailed { error, .. } => self.driver_failed(error),
+            }
+        }
+    }
+
+    fn answer(&mut self, track_id: u64, t_s: f64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass>) {
+        if ptz_only.is_none() && hybrid.is_none() {
+            return;
+        }
+        let _ = self.events.send(HubEvent::PtzAnswer { track_id, t_s, ptz_only, hybrid });
+        // Full: the omni thread is behind; the log misses this answer, the event stream has it.
+        // Disconnected: the omni loop has ended (shutdown).
+        let _ = self.answers.try_send(PtzAnswerMsg { track_id, ptz_only, hybrid });
     }
 
     /// Calls the driver, keeping the dashboard's view of its health.
     fn call<T>(&mut self, f: impl FnOnce(&mut dyn PtzDriver) -> Result<T, DriverError>) -> Result<T, DriverError> {
         let r = f(self.driver.as_mut());
-        match &r {
-            Ok(_) => self.driver_view.ok = true,
-            Err(e) => {
-                self.driver_view.ok = false;
-                self.driver_view.errors += 1;
-                self.driver_view.last_error = Some(e.to_string());
-                self.health.health.errors += 1;
-                tracing::warn!("{e}");
-            }
-        }
+        self.note(&r);
         r
+    }
+
+    /// Keeps the dashboard's view of the driver's health.
+    fn note<T>(&mut self, r: &Result<T, DriverError>) {
+        match r {
+            Ok(_) => self.driver_view.ok = true,
+            Err(e) => self.driver_failed(e.to_string()),
+        }
+    }
+
+    fn driver_failed(&mut self, error: String) {
+        tracing::warn!("{error}");
+        self.driver_view.ok = false;
+        self.driver_view.errors += 1;
+        self.driver_view.last_error = Some(error);
+        self.health.health.errors += 1;
     }
 
     fn move_to(&mut self, pose: PtzPose, job: Job) -> Result<(), DriverError> {
@@ -795,26 +968,49 @@ impl PtzActor {
     fn command(&mut self, c: PtzCommand) -> Result<PtzSnapshot, CommandError> {
         let t = self.t_s;
         match c {
-            PtzCommand::SetTarget { class } => {
-                let ev = self.scheduler.set_target_class(class, t);
-                self.schedule_events(ev);
+            PtzCommand::SetTarget { class } => match self.ptz_loop.as_mut() {
+                Some(pl) => {
+                    let ev = pl.set_target_class(class, t);
+                    self.ptz_events(ev);
+                }
+                None => {
+                    let ev = self.scheduler.set_target_class(class, t);
+                    self.schedule_events(ev);
+                }
+            },
+            PtzCommand::SetFollow { enabled } => match self.ptz_loop.as_mut() {
+                Some(pl) => {
+                    let ev = pl.set_follow_enabled(enabled, t);
+                    self.ptz_events(ev);
+                }
+                None => {
+                    let ev = self.scheduler.set_follow_enabled(enabled, t);
+                    self.schedule_events(ev);
+                }
+            },
+            PtzCommand::SetZoomFollow { enabled } => {
+                self.zoom_follow = enabled;
+                if let Some(pl) = self.ptz_loop.as_mut() {
+                    pl.set_follow_zoom(enabled);
+                }
             }
-            PtzCommand::SetFollow { enabled } => {
-                let ev = self.scheduler.set_follow_enabled(enabled, t);
-                self.schedule_events(ev);
-            }
-            PtzCommand::SetZoomFollow { enabled } => self.zoom_follow = enabled,
             PtzCommand::Point { x, y } => {
                 let (pan, tilt) = self.aim.pan_tilt(Point2::new(x, y)).ok_or(CommandError::Unreachable { x, y })?;
                 self.move_to(PtzPose::new(pan, tilt, self.cfg.point_zoom), Job::Idle)
                     .map_err(|e| CommandError::Driver(e.to_string()))?;
                 self.manual = Some(ManualHold { point: Some([x, y]), until_s: t + self.cfg.manual_hold_s });
+                if let Some(pl) = self.ptz_loop.as_mut() {
+                    pl.release_aim();
+                }
             }
             PtzCommand::Home => {
                 self.call(|d| d.home()).map_err(|e| CommandError::Driver(e.to_string()))?;
                 self.moves += 1;
                 self.commanded = None;
                 self.manual = Some(ManualHold { point: None, until_s: t + self.cfg.manual_hold_s });
+                if let Some(pl) = self.ptz_loop.as_mut() {
+                    pl.release_aim();
+                }
             }
         }
         let _ = self.events.send(HubEvent::Command { t_s: t, command: c });
@@ -822,8 +1018,13 @@ impl PtzActor {
         Ok(self.publish())
     }
 
+    /// The scheduler in charge: the PTZ loop's, or the placeholder's.
+    fn sched(&self) -> &Scheduler {
+        self.ptz_loop.as_ref().map_or(&self.scheduler, |pl| pl.scheduler())
+    }
+
     fn publish(&mut self) -> PtzSnapshot {
-        let job = self.scheduler.job();
+        let job = self.sched().job();
         let mode = if self.manual_active() {
             PtzMode::Manual
         } else {
@@ -833,7 +1034,10 @@ impl PtzActor {
                 Job::Follow { .. } => PtzMode::Follow,
             }
         };
-        let cfg = self.scheduler.config();
+        let cfg = self.sched().config();
+        let moving = self.status.is_some_and(|s| s.moving);
+        let buf = &self.camera.buf;
+        let blob = self.ptz_loop.as_ref().and_then(|pl| pl.state().last_blob).filter(|_| !moving && job != Job::Idle);
         let snap = PtzSnapshot {
             frame: self.frame,
             t_s: self.t_s,
@@ -845,12 +1049,16 @@ impl PtzActor {
             target_class: cfg.target_class,
             follow_enabled: cfg.follow_enabled,
             zoom_follow: self.zoom_follow,
-            classify_queue: self.scheduler.classify_queue(),
+            classify_queue: self.sched().classify_queue(),
             manual: self.manual.filter(|_| self.manual_active()),
             skipped: self.skipped.clone(),
             skipped_total: self.skipped_total,
             moves: self.moves,
             aim: self.aim.name(),
+            frame_size: (buf.width > 0).then_some([buf.width, buf.height]),
+            blob,
+            ptz_class: self.ptz_class.filter(|(id, _)| job.track_id() == Some(*id)).map(|(_, c)| c),
+            ptz_loop: self.ptz_loop.is_some(),
             health: self.health.health.clone(),
         };
         self.snapshot.send_replace(Arc::new(snap.clone()));

@@ -80,6 +80,7 @@ pub struct RawSite {
     pub scenario: Option<PathBuf>,
     pub model: Option<PathBuf>,
     pub lut: Option<PathBuf>,
+    pub ptz_models: Option<PathBuf>,
     pub recordings: Option<PathBuf>,
 }
 
@@ -130,6 +131,8 @@ pub struct SiteConfig {
     pub model: PathBuf,
     /// `None`: no LUT file; point commands use the simulated site's geometry.
     pub lut: Option<PathBuf>,
+    /// Folder of the PTZ models (H/W decider and the two SVMs).
+    pub ptz_models: PathBuf,
     pub recordings: PathBuf,
 }
 
@@ -161,6 +164,7 @@ pub struct Config {
 /// Files the service uses when neither the config nor the command line names them.
 pub const DEFAULT_MODEL: &str = "training/models/knn.json";
 pub const DEFAULT_LUT: &str = "lut/default.json";
+pub const DEFAULT_PTZ_MODELS: &str = "training/models";
 pub const DEFAULT_RECORDINGS: &str = "recordings";
 pub const DEFAULT_BIND: &str = "127.0.0.1:8080";
 
@@ -206,6 +210,7 @@ impl Config {
             scenario: raw.site.scenario.unwrap_or_else(crate::sim::scenario::Scenario::default_path),
             model: raw.site.model.unwrap_or_else(|| shipped(DEFAULT_MODEL)),
             lut: raw.site.lut.or_else(|| Some(shipped(DEFAULT_LUT)).filter(|p| p.exists())),
+            ptz_models: raw.site.ptz_models.unwrap_or_else(|| shipped(DEFAULT_PTZ_MODELS)),
             recordings: raw.site.recordings.unwrap_or_else(|| shipped(DEFAULT_RECORDINGS)),
         };
         let p = raw.ptz;

@@ -383,9 +383,11 @@ fn test_config(recordings: PathBuf) -> Config {
     Config::from_raw(raw, None).unwrap()
 }
 
-/// The real app in lockstep on the simulated site: the omni loop tracks and classifies, the PTZ
-/// actor takes the operator's target class and follows an object of it, every event reaches the
-/// hub, and at the end the PTZ goes home. JPEG encoding runs only while someone watches.
+/// The real app in lockstep on the simulated site with the shipped LUT and PTZ models: the omni
+/// loop tracks and classifies, the PTZ loop classifies objects (PTZ-only / hybrid answers reach
+/// the hub and the log), takes the operator's target class and follows an object of it, every
+/// event reaches the hub, and at the end the PTZ goes home. JPEG encoding runs only while someone
+/// watches.
 #[test]
 fn app_runs_in_lockstep_and_follows_the_target_class() {
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
@@ -395,7 +397,11 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
     scenario.duration_s = 20.0;
     let model = hybridcam::omni::bench::synthetic_model(HwMode::ImageAxes).unwrap();
     let frames = 400;
-    let app = App::start(&cfg, Site { scenario, model, lut: None }, Pacing::Lockstep { frames: Some(frames) }).unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let lut = hybridcam::mapping::lut::Lut::load(&root.join("lut/default.json")).unwrap();
+    let ptz_models = hybridcam::classify::svm::PtzClassifier::load_dir(&root.join("training/models")).unwrap();
+    let site = Site { scenario, model, lut: Some(lut), ptz_models: Some(ptz_models) };
+    let app = App::start(&cfg, site, Pacing::Lockstep { frames: Some(frames) }).unwrap();
     let hub = app.hub();
     let mut events = hub.subscribe();
     // Collect every event while the app runs (the broadcast is bounded; a reader must keep up).
@@ -428,6 +434,7 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
     assert!(omni.health.frames == frames);
     let mut kinds = std::collections::BTreeSet::new();
     let mut followed = false;
+    let mut answers = Vec::new();
     drop(r);
     for e in collector.join().unwrap() {
         match e {
@@ -442,6 +449,10 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
             HubEvent::Classification { .. } => {
                 kinds.insert("classification".into());
             }
+            HubEvent::PtzAnswer { track_id, ptz_only, hybrid, .. } => {
+                assert!(ptz_only.is_some() || hybrid.is_some(), "an empty PTZ answer for #{track_id}");
+                answers.push(track_id);
+            }
             HubEvent::Command { command, .. } => {
                 assert_eq!(command, PtzCommand::SetTarget { class: Some(ObjectClass::Car) });
                 kinds.insert("command".into());
@@ -452,7 +463,12 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
         assert!(kinds.contains(k), "no {k} among {kinds:?}");
     }
     assert!(followed, "the PTZ never followed a car: {kinds:?}");
+    assert!(!answers.is_empty(), "no PTZ-only or hybrid answer in {frames} frames: {kinds:?}");
+    // The log carries the answers of objects it has records of.
+    let logged: Vec<u64> = journal.records.iter().filter(|r| r.ptz_only.is_some() || r.hybrid.is_some()).map(|r| r.track_id).collect();
+    assert!(logged.iter().all(|id| answers.contains(id)), "log {logged:?} vs answers {answers:?}");
     let ptz = hub.ptz.borrow().clone();
+    assert!(ptz.ptz_loop && ptz.aim == "lut" && ptz.frame_size.is_some(), "{ptz:?}");
     assert_eq!(ptz.target_class, Some(ObjectClass::Car));
     assert!(ptz.moves > 0);
     assert_eq!(hub.metrics.jpeg_encoded[0].load(Ordering::Relaxed), 0, "no viewer, no encoding");

@@ -5,6 +5,7 @@ use clap::Args;
 use hybridcam::app::{self, Pacing, Site};
 use hybridcam::classify::features::HwMode;
 use hybridcam::classify::knn::KnnModel;
+use hybridcam::classify::svm::{PtzClassifier, DECIDER_FILE};
 use hybridcam::config::{Config, RawConfig, TOKEN_ENV};
 use hybridcam::mapping::lut::Lut;
 use hybridcam::sim::scenario::Scenario;
@@ -70,7 +71,18 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             None
         }
     };
-    let site = Site { scenario, model, lut };
+    // A folder without the PTZ models is the documented fallback (placeholder steering); a
+    // model file that is there but broken is an error.
+    let ptz_models = if cfg.site.ptz_models.join(DECIDER_FILE).exists() {
+        Some(
+            PtzClassifier::load_dir(&cfg.site.ptz_models)
+                .with_context(|| format!("loading the PTZ models in {}", cfg.site.ptz_models.display()))?,
+        )
+    } else {
+        tracing::warn!("no PTZ models in {} (build them with `hybridcam train svm`)", cfg.site.ptz_models.display());
+        None
+    };
+    let site = Site { scenario, model, lut, ptz_models };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let token_hint = if cfg.server.token.is_some() { "?token=<your token>" } else { "" };
     let report = rt.block_on(app::serve(

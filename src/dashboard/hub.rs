@@ -9,7 +9,7 @@
 
 use crate::class::ObjectClass;
 use crate::driver::PtzPose;
-use crate::geom::Point2;
+use crate::geom::{Point2, Rect};
 use crate::omni::pipeline::{OmniEvent, OmniTrack};
 use crate::ptz::scheduler::{Job, ScheduleEvent};
 use axum::body::Bytes;
@@ -154,6 +154,15 @@ impl Journal {
         self.records.push_back(r);
     }
 
+    /// Adds the PTZ's answers (each only when given) to the newest record of `track_id`; false
+    /// when the log has no record of it (yet).
+    pub fn ptz_answer(&mut self, track_id: u64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass>) -> bool {
+        let Some(r) = self.records.iter_mut().rev().find(|r| r.track_id == track_id) else { return false };
+        r.ptz_only = ptz_only.or(r.ptz_only);
+        r.hybrid = hybrid.or(r.hybrid);
+        true
+    }
+
     /// Adds a plot sample if [`COUNT_SAMPLE_S`] passed since the last one; true if it did.
     pub fn sample(&mut self, t_s: f64) -> bool {
         if self.history.back().is_some_and(|s| t_s - s.t_s < COUNT_SAMPLE_S) {
@@ -217,6 +226,16 @@ pub struct PtzSnapshot {
     pub moves: u64,
     /// "lut" or "sim_geometry": what turns omni pixels into pan/tilt.
     pub aim: &'static str,
+    /// PTZ frame size (width, height) the blob box is in; `None` before the first frame.
+    pub frame_size: Option<[usize; 2]>,
+    /// Largest moving blob of the latest still PTZ frame (PTZ pixels); `None` while moving.
+    pub blob: Option<Rect>,
+    /// The PTZ loop's class of the served object (hybrid when the omni class is known, else
+    /// PTZ-only); `None` until it classified a frame of the current job.
+    pub ptz_class: Option<ObjectClass>,
+    /// False: no LUT or no PTZ models, so the placeholder steering runs and nothing is
+    /// classified by the PTZ.
+    pub ptz_loop: bool,
     pub health: LoopHealth,
 }
 
@@ -239,6 +258,10 @@ impl Default for PtzSnapshot {
             skipped_total: 0,
             moves: 0,
             aim: "none",
+            frame_size: None,
+            blob: None,
+            ptz_class: None,
+            ptz_loop: false,
             health: LoopHealth::default(),
         }
     }
@@ -250,6 +273,9 @@ impl Default for PtzSnapshot {
 pub enum HubEvent {
     OmniEvent { t_s: f64, event: OmniEvent },
     Classification { record: ClassRecord },
+    /// The PTZ loop's answers for an object: PTZ-only (when its classify job ended) and hybrid
+    /// (once the omni class is known too); either may come alone.
+    PtzAnswer { track_id: u64, t_s: f64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass> },
     Schedule { event: ScheduleEvent },
     /// An operator command the PTZ actor carried out.
     Command { t_s: f64, command: PtzCommand },
