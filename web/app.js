@@ -17,7 +17,7 @@ const clock = (t) => {
   return `${String(Math.floor(s / 3600)).padStart(2, "0")}:${String(Math.floor(s / 60) % 60).padStart(2, "0")}:${String(s % 60).padStart(2, "0")}`;
 };
 
-const state = { omni: null, ptz: null, records: [], counts: null, history: [], dirty: { tracks: false }, lagged: 0 };
+const state = { omni: null, ptz: null, records: [], counts: null, history: [], dirty: { tracks: false }, lagged: 0, answers: new Map() };
 
 async function api(method, path, body) {
   const opt = { method, headers: {} };
@@ -205,6 +205,9 @@ function drawPlot() {
 }
 
 function onClassification(r) {
+  // A PTZ answer that arrived before the omni record (the PTZ saw the object first).
+  const a = state.answers.get(r.track_id);
+  if (a) { r.ptz_only = r.ptz_only || a.ptz_only; r.hybrid = r.hybrid || a.hybrid; state.answers.delete(r.track_id); }
   state.records.push(r);
   if (state.records.length > 500) state.records.shift();
   if (state.counts) state.counts[clsName(r.omni)] += 1;
@@ -212,7 +215,41 @@ function onClassification(r) {
   renderCounts();
 }
 
+// PTZ-only / hybrid answers fill the log row of their object (or wait for it).
+function onPtzAnswer(e) {
+  const r = state.records.slice().reverse().find((x) => x.track_id === e.track_id);
+  const target = r || state.answers.get(e.track_id) || {};
+  target.ptz_only = e.ptz_only || target.ptz_only || null;
+  target.hybrid = e.hybrid || target.hybrid || null;
+  if (r) { renderLog(); return; }
+  state.answers.set(e.track_id, target);
+  if (state.answers.size > 200) state.answers.delete(state.answers.keys().next().value);
+}
+
 // ---- PTZ panel -------------------------------------------------------------------------------------
+// The PTZ view's overlay: the largest moving blob of the latest still frame, with the PTZ class.
+function drawPtzOverlay(p) {
+  const cv = $("ptz-overlay");
+  if (!cv || !p.frame_size) return;
+  const [w, h] = p.frame_size;
+  if (cv.width !== w || cv.height !== h) { cv.width = w; cv.height = h; }
+  const ctx = cv.getContext("2d");
+  ctx.clearRect(0, 0, w, h);
+  const b = p.blob;
+  if (!b) return;
+  const color = COLORS[p.ptz_class || "unknown"];
+  const lw = Math.max(2, w / 320);
+  ctx.strokeStyle = color;
+  ctx.lineWidth = lw;
+  ctx.strokeRect(b.x, b.y, b.w, b.h);
+  ctx.font = `${Math.round(Math.max(12, w / 50))}px ui-monospace, monospace`;
+  const label = p.ptz_class ? p.ptz_class : "blob";
+  ctx.fillStyle = "rgba(0,0,0,.6)";
+  ctx.fillRect(b.x, Math.max(0, b.y - w / 40 - 4), ctx.measureText(label).width + 8, w / 40 + 4);
+  ctx.fillStyle = color;
+  ctx.fillText(label, b.x + 4, Math.max(w / 40, b.y - 4));
+}
+
 function renderPtz(p) {
   state.ptz = p;
   const job = p.job || { mode: "idle" };
@@ -236,6 +273,7 @@ function renderPtz(p) {
     : '<li class="dim">none</li>';
   $("ptz-frame").textContent = `frame ${p.frame}`;
   $("top-ptz-fps").textContent = `${fmt(p.health.fps)} fps`;
+  drawPtzOverlay(p);
   $("ptz-hud").textContent = p.pose ? `pan ${fmt(p.pose.pan_deg)}°  tilt ${fmt(p.pose.tilt_deg)}°  zoom ${fmt(p.pose.zoom, 1)}×  ${p.moving ? "● moving" : "○ settled"}` : "–";
   // Reflect the actor's state in the controls unless the operator is using them right now.
   if (document.activeElement !== $("target-class")) $("target-class").value = p.target_class || "";
@@ -311,6 +349,7 @@ function connect() {
       case "omni": onOmni(e); break;
       case "ptz": renderPtz(e); break;
       case "classification": onClassification(e.record); break;
+      case "ptz_answer": onPtzAnswer(e); break;
       case "schedule": activity(e.event.event, e.event); break;
       case "command": activity("command", { t_s: e.t_s, reason: describe(e.command) }); break;
       case "lagged": state.lagged += e.missed; break;
