@@ -71,6 +71,8 @@ pub enum Command {
         /// One-line JSON (default: pretty JSON).
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        hybrid: omni::HybridArgs,
     },
     /// Time the hot loops.
     #[command(subcommand)]
@@ -125,7 +127,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Dataset { scenario, seeds, seconds, stride, out } => omni::dataset(&scenario, seconds, &seeds, &out, stride),
         Command::Train(c) => omni::train(c),
-        Command::Eval { scenario, omni, seconds, json } => omni::eval(&scenario, &omni, seconds, json),
+        Command::Eval { scenario, omni, seconds, json, hybrid } => omni::eval(&scenario, &omni, seconds, json, &hybrid),
         Command::Bench(BenchCommand::Omni { frames, omni, video, json }) => omni::bench_omni(frames, &omni, video.as_deref(), json),
         Command::Score(c) => omni::score(c),
         Command::Lut(c) => lut::run(c),

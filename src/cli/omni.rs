@@ -10,7 +10,10 @@ use hybridcam::classify::knn::{AreaScale, KnnModel, KnnParams};
 use hybridcam::eval::mot::{score_mot_files, write_mot_file, MotBox};
 use hybridcam::image::BgrImage;
 use hybridcam::lockstep::dataset::{extract_omni_samples, ExtractParams};
+use hybridcam::classify::svm::PtzClassifier;
+use hybridcam::lockstep::hybrid_eval::{evaluate_hybrid, HybridEvalParams, HybridEvalReport};
 use hybridcam::lockstep::omni_eval::{evaluate_omni, OmniEvalParams, OmniEvalReport};
+use hybridcam::mapping::lut::Lut;
 use hybridcam::omni::abl::{AblMode, AblParams};
 use hybridcam::omni::bench::{run as bench_run, BenchOptions};
 use hybridcam::omni::bgs_eval::score_cdnet;
@@ -224,7 +227,41 @@ pub fn train(cmd: TrainCommand) -> anyhow::Result<()> {
     }
 }
 
-/// `hybridcam eval --json` (omni part).
+/// The PTZ side of `hybridcam eval`: on by default when the LUT and the PTZ models exist.
+#[derive(Debug, Clone, Args)]
+pub struct HybridArgs {
+    /// Omni loop only (no PTZ-only / hybrid / follow figures).
+    #[arg(long)]
+    pub omni_only: bool,
+    /// Pan/tilt LUT with its zoom law.
+    #[arg(long, default_value = "lut/default.json")]
+    pub lut: PathBuf,
+    /// Directory of the PTZ models (`train svm` output).
+    #[arg(long, default_value = "training/models")]
+    pub ptz_models: PathBuf,
+    /// Follow objects of this class (default: classify jobs only, no following).
+    #[arg(long)]
+    pub target_class: Option<ObjectClass>,
+    /// Lead law: paper, delay or none.
+    #[arg(long, default_value = "delay")]
+    pub lead: String,
+    /// Do not zoom while following.
+    #[arg(long)]
+    pub no_follow_zoom: bool,
+}
+
+/// A path given relative to the repository, found from any working directory.
+fn repo_path(p: &Path) -> PathBuf {
+    let in_repo = Path::new(env!("CARGO_MANIFEST_DIR")).join(p);
+    if p.is_relative() && !p.exists() && in_repo.exists() {
+        in_repo
+    } else {
+        p.to_path_buf()
+    }
+}
+
+/// `hybridcam eval --json`. The omni keys are those of the omni-only evaluation; `ptz_only`,
+/// `hybrid` and `follow` are added by the PTZ side.
 #[derive(Debug, Serialize)]
 struct EvalJson {
     scenario: String,
@@ -235,10 +272,44 @@ struct EvalJson {
     counting: serde_json::Value,
     tracking: serde_json::Value,
     timing: serde_json::Value,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    ptz_only: Option<serde_json::Value>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hybrid: Option<serde_json::Value>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    follow: Option<serde_json::Value>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    lead: Option<String>,
 }
 
-pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bool) -> anyhow::Result<()> {
+/// The `omni` / `ptz_only` / `hybrid` object of `eval --json`.
+fn classification_json(c: &hybridcam::eval::confusion::ConfusionReport, wrong_svm: Option<u64>) -> serde_json::Value {
+    let per_class: BTreeMap<&str, f64> = ObjectClass::ALL.iter().map(|k| (k.name(), c.per_class.get(*k).recall)).collect();
+    let mut v = json!({
+        "accuracy": c.accuracy,
+        "per_class": per_class,
+        "confusion": c.confusion,
+        "unclassified": c.unclassified,
+        "classified": c.classified,
+        "total": c.total,
+    });
+    if let Some(w) = wrong_svm {
+        v["wrong_svm"] = json!(w);
+    }
+    v
+}
+
+pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bool, hybrid: &HybridArgs) -> anyhow::Result<()> {
     let model = omni.load_model()?;
+    let (lut_path, models_path) = (repo_path(&hybrid.lut), repo_path(&hybrid.ptz_models));
+    let ptz_side = !hybrid.omni_only && lut_path.exists() && models_path.exists();
+    if !hybrid.omni_only && !ptz_side {
+        if hybrid.target_class.is_some() {
+            anyhow::bail!("--target-class needs the LUT {} and the PTZ models in {}", lut_path.display(), models_path.display());
+        }
+        eprintln!("no LUT at {} or no PTZ models in {}: omni figures only", lut_path.display(), models_path.display());
+    }
+    let lead = hybridcam::lockstep::hybrid_eval::lead_by_name(&hybrid.lead)?;
     let sc = scenario.load()?;
     let seed = sc.seed;
     let bar = progress_bar(0, "eval");
@@ -251,31 +322,40 @@ pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bo
         cfg.abl = AblParams::for_mode(omni.abl);
         cfg_override = Some(cfg);
     }
-    let r: OmniEvalReport = evaluate_omni(sc, &model, cfg_override, &params, |i, n| {
+    let tick = |i, n| {
         bar.set_length(n);
         bar.set_position(i);
-    })?;
+    };
+    let (r, h): (OmniEvalReport, Option<HybridEvalReport>) = if ptz_side {
+        let lut = Lut::load(&lut_path)?;
+        let models = PtzClassifier::load_dir(&models_path)?;
+        let hp = HybridEvalParams { omni: params, lead, target_class: hybrid.target_class, follow_zoom: !hybrid.no_follow_zoom };
+        let h = evaluate_hybrid(sc, &model, cfg_override, &lut, &models, &hp, tick)?;
+        (h.omni.clone(), Some(h))
+    } else {
+        (evaluate_omni(sc, &model, cfg_override, &params, tick)?, None)
+    };
     bar.finish_and_clear();
-    let per_class: BTreeMap<&str, f64> = ObjectClass::ALL.iter().map(|c| (c.name(), r.classification.per_class.get(*c).recall)).collect();
+    let mut timing = json!({ "omni_ms_per_frame": r.omni_ms_per_frame, "frames": r.frames });
+    if let Some(h) = &h {
+        timing["ptz_ms_per_frame"] = json!(h.ptz_ms_per_frame);
+    }
     let out = EvalJson {
         scenario: scenario.path().display().to_string(),
         seed,
         seconds,
         objects: r.objects,
-        omni: json!({
-            "accuracy": r.classification.accuracy,
-            "per_class": per_class,
-            "confusion": r.classification.confusion,
-            "unclassified": r.classification.unclassified,
-            "classified": r.classification.classified,
-            "total": r.classification.total,
-        }),
+        omni: classification_json(&r.classification, None),
         counting: json!({ "truth": r.counting_truth, "counted": r.counting_counted, "accuracy": r.counting_accuracy, "spurious_tracks": r.spurious_tracks }),
         tracking: json!({
             "mota": r.tracking.mota, "idf1": r.tracking.idf1, "id_switches": r.tracking.id_switches,
             "motp": r.tracking.motp, "fp": r.tracking.fp, "fn": r.tracking.fn_, "fragmentations": r.tracking.fragmentations,
         }),
-        timing: json!({ "omni_ms_per_frame": r.omni_ms_per_frame, "frames": r.frames }),
+        timing,
+        ptz_only: h.as_ref().map(|h| classification_json(&h.ptz_only.classification, Some(h.ptz_only.wrong_svm))),
+        hybrid: h.as_ref().map(|h| classification_json(&h.hybrid.classification, Some(h.hybrid.wrong_svm))),
+        follow: h.as_ref().and_then(|h| h.follow).map(|f| json!(f)),
+        lead: h.as_ref().map(|_| hybrid.lead.clone()),
     };
     if json_out {
         println!("{}", serde_json::to_string(&out)?);

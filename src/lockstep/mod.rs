@@ -6,6 +6,7 @@
 //! whole omni loop (tracking, counting, classification) for `hybridcam eval`.
 
 pub mod dataset;
+pub mod hybrid_eval;
 pub mod omni_eval;
 pub mod ptz_dataset;
 
@@ -26,6 +27,8 @@ pub enum LockstepError {
     Abl(#[from] crate::omni::abl::AblError),
     #[error("scoring: {0}")]
     Eval(#[from] crate::eval::EvalError),
+    #[error("PTZ loop: {0}")]
+    PtzLoop(#[from] crate::ptz::pipeline::PtzLoopError),
     #[error("{what}: {reason}")]
     Invalid { what: &'static str, reason: String },
 }

@@ -76,10 +76,23 @@ pub fn evaluate_omni(
     model: &KnnModel,
     omni: Option<OmniConfig>,
     params: &OmniEvalParams,
+    progress: impl FnMut(u64, u64),
+) -> Result<OmniEvalReport, LockstepError> {
+    evaluate_omni_with(Simulator::new(scenario)?, model, omni, params, progress, |_, _| Ok(()))
+}
+
+/// [`evaluate_omni`] on a given simulator, calling `per_frame(sim, omni_output)` after the omni
+/// loop processed each frame and before the simulator steps, so another loop (the PTZ side) can
+/// run in the same lockstep on the same objects.
+pub fn evaluate_omni_with(
+    mut sim: Simulator,
+    model: &KnnModel,
+    omni: Option<OmniConfig>,
+    params: &OmniEvalParams,
     mut progress: impl FnMut(u64, u64),
+    mut per_frame: impl FnMut(&mut Simulator, &crate::omni::pipeline::OmniFrame) -> Result<(), LockstepError>,
 ) -> Result<OmniEvalReport, LockstepError> {
     params.score.validate()?;
-    let mut sim = Simulator::new(scenario)?;
     let frames = frames_for(&sim, params.seconds)?;
     let cfg = omni.unwrap_or_else(|| omni_config_for(&sim));
     let mut score_cfg = params.score;
@@ -138,6 +151,7 @@ pub fn evaluate_omni(
                 .collect();
             score_frames.push(ScoreFrame { frame: i, gt, tracks });
         }
+        per_frame(&mut sim, out)?;
         sim.step();
         progress(i + 1, frames);
     }
