@@ -5,7 +5,7 @@ use clap::Args;
 use hybridcam::sim::scenario::Scenario;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// `--scenario FILE --seed N --set key=value`, on every command that runs the simulated site.
 #[derive(Debug, Clone, Args)]
@@ -58,4 +58,14 @@ pub fn ensure_parent(path: &std::path::Path) -> anyhow::Result<()> {
 pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
     println!("{}", serde_json::to_string_pretty(value)?);
     Ok(())
+}
+
+/// A path given relative to the repository (`lut/default.json`), found from any working directory.
+pub fn repo_path(p: &Path) -> PathBuf {
+    let in_repo = Path::new(env!("CARGO_MANIFEST_DIR")).join(p);
+    if p.is_relative() && !p.exists() && in_repo.exists() {
+        in_repo
+    } else {
+        p.to_path_buf()
+    }
 }

@@ -117,6 +117,22 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The PTZ loop (MOG2 → blob → crop → HOG → SVM) on simulated 1024x768 PTZ frames, one
+    /// thread, beside the same loop with full-resolution MOG2 measured in the same run.
+    Ptz {
+        #[arg(long, default_value_t = 1000)]
+        frames: usize,
+        /// Distinct frames rendered before timing (played forwards and backwards).
+        #[arg(long, default_value_t = 48)]
+        input_frames: usize,
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Directory of the PTZ models.
+        #[arg(long, default_value = "training/models")]
+        ptz_models: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -129,6 +145,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Train(c) => omni::train(c),
         Command::Eval { scenario, omni, seconds, json, hybrid } => omni::eval(&scenario, &omni, seconds, json, &hybrid),
         Command::Bench(BenchCommand::Omni { frames, omni, video, json }) => omni::bench_omni(frames, &omni, video.as_deref(), json),
+        Command::Bench(BenchCommand::Ptz { frames, input_frames, scenario, ptz_models, json }) => {
+            ptz_side::bench_ptz(&scenario, &ptz_models, frames, input_frames, json)
+        }
         Command::Score(c) => omni::score(c),
         Command::Lut(c) => lut::run(c),
         Command::Serve(a) => serve::run(a),

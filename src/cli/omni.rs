@@ -1,6 +1,6 @@
 //! The omni-side commands: `detect`, `dataset`, `train knn`, `eval`, `bench omni`, `score`.
 
-use super::common::{ensure_parent, print_json, progress_bar, ScenarioArgs};
+use super::common::{ensure_parent, print_json, progress_bar, repo_path, ScenarioArgs};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use hybridcam::class::ObjectClass;
@@ -248,16 +248,6 @@ pub struct HybridArgs {
     /// Do not zoom while following.
     #[arg(long)]
     pub no_follow_zoom: bool,
-}
-
-/// A path given relative to the repository, found from any working directory.
-fn repo_path(p: &Path) -> PathBuf {
-    let in_repo = Path::new(env!("CARGO_MANIFEST_DIR")).join(p);
-    if p.is_relative() && !p.exists() && in_repo.exists() {
-        in_repo
-    } else {
-        p.to_path_buf()
-    }
 }
 
 /// `hybridcam eval --json`. The omni keys are those of the omni-only evaluation; `ptz_only`,

@@ -1,6 +1,6 @@
 //! The PTZ-side commands: `calib grid|zoom`, `lut check`, `dataset-ptz`, `train svm`, `bench ptz`.
 
-use super::common::{ensure_parent, print_json, progress_bar, ScenarioArgs};
+use super::common::{ensure_parent, print_json, progress_bar, repo_path, ScenarioArgs};
 use anyhow::Context;
 use clap::Subcommand;
 use hybridcam::calib::grid::{calibrate_grid, check_lut, GridCalibParams};
@@ -151,4 +151,17 @@ pub fn dataset_ptz(scenario: &ScenarioArgs, seconds: f64, lut: Option<&std::path
     bar.finish_and_clear();
     let by: std::collections::BTreeMap<&str, usize> = ObjectClass::ALL.iter().map(|c| (c.name(), counts[c.index()])).collect();
     print_json(&serde_json::json!({ "out": out.display().to_string(), "crops": by }))
+}
+
+pub fn bench_ptz(scenario: &ScenarioArgs, models: &std::path::Path, frames: usize, input_frames: usize, json: bool) -> anyhow::Result<()> {
+    use hybridcam::ptz::bench;
+    let models = hybridcam::classify::svm::PtzClassifier::load_dir(&repo_path(models))?;
+    let input = bench::ptz_frames(scenario.load()?, input_frames.max(1), 5.0)?;
+    let r = bench::run(&input, &models, hybridcam::ptz::foreground::ForegroundParams::default(), frames)?;
+    if json {
+        println!("{}", serde_json::to_string(&r)?);
+        Ok(())
+    } else {
+        print_json(&r)
+    }
 }

@@ -1,0 +1,45 @@
+//! The PTZ loop per frame on simulated 1024x768 PTZ frames (`hybridcam::ptz::bench`): MOG2 alone
+//! and the whole MOG2 → blob → crop → HOG → SVM frame, ours (MOG2 on the 4x-shrunk frame) against
+//! the full-resolution baseline in the same run. HOG, SVM predict and SVM training per stage are
+//! in `benches/classify.rs`.
+//!
+//! `cargo bench --bench ptz` (set CARGO_TARGET_DIR as usual).
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use hybridcam::classify::svm::PtzClassifier;
+use hybridcam::ptz::bench::{ping_pong, ptz_frames, PtzFrameLoop};
+use hybridcam::ptz::foreground::{ForegroundParams, PtzForeground};
+use hybridcam::sim::scenario::Scenario;
+use std::path::Path;
+
+fn ptz(c: &mut Criterion) {
+    opencv::core::set_num_threads(1).unwrap();
+    let sc = Scenario::load(&Scenario::default_path(), Some(201), &[]).unwrap();
+    let frames = ptz_frames(sc, 16, 5.0).unwrap();
+    let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
+    let ours = ForegroundParams::default();
+    let mut g = c.benchmark_group("ptz_loop_1024x768");
+    g.sample_size(30);
+    for (name, p) in [("ours_downscale4", ours), ("baseline_full_res", ForegroundParams { downscale: 1, ..ours })] {
+        let mut fg = PtzForeground::new(p).unwrap();
+        let mut k = 0;
+        g.bench_function(format!("mog2_{name}"), |b| {
+            b.iter(|| {
+                k += 1;
+                fg.feed(&frames[ping_pong(k, frames.len())], false).unwrap()
+            })
+        });
+        let mut lp = PtzFrameLoop::new(p, &models).unwrap();
+        let mut k = 0;
+        g.bench_function(format!("frame_{name}"), |b| {
+            b.iter(|| {
+                k += 1;
+                lp.process(&frames[ping_pong(k, frames.len())]).unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, ptz);
+criterion_main!(benches);

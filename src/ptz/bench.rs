@@ -1,0 +1,177 @@
+//! `hybridcam bench ptz`: times the PTZ loop's per-frame work (MOG2 → largest blob → crop → HOG
+//! → SVM, both SVMs and the H/W decider as [`super::pipeline::PtzPipeline`] does for its hybrid
+//! votes) on simulated 1024x768 PTZ frames, one thread, beside a baseline measured in the same
+//! run: the same loop with MOG2 at full resolution (what a plain OpenCV program does).
+//!
+//! Frames: the default scenario's PTZ at its home pose (still, so MOG2 runs on every frame),
+//! rendered before timing and played forwards then backwards so the loop has no jump.
+
+use crate::classify::svm::{PtzClassifier, PtzExtractors, PtzRoute};
+use crate::classify::ClassifyError;
+use crate::image::BgrImage;
+use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
+use crate::sim::scenario::Scenario;
+use crate::sim::{SimError, Simulator};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+use thiserror::Error;
+
+/// Errors of the PTZ benchmark.
+#[derive(Debug, Error)]
+pub enum PtzBenchError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error(transparent)]
+    Foreground(#[from] ForegroundError),
+    #[error(transparent)]
+    Classify(#[from] ClassifyError),
+    #[error("bench ptz: OpenCV: {0}")]
+    OpenCv(#[from] opencv::Error),
+}
+
+/// What `bench ptz --json` prints.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PtzBenchReport {
+    pub width: usize,
+    pub height: usize,
+    pub frames: usize,
+    pub fps: f64,
+    pub ms_per_frame: f64,
+    /// Milliseconds per frame per stage: mog2 (shrink + MOG2 + opening + components), crop
+    /// (grey frame for the crops), hog (both windows), svm (decider + both SVMs).
+    pub stages: BTreeMap<String, f64>,
+    /// Frames whose largest blob was classified.
+    pub classified_frames: usize,
+    /// HOG + SVM per classified crop (both routes), ms.
+    pub ms_per_crop: f64,
+    /// The same loop with MOG2 at full resolution.
+    pub baseline_fps: f64,
+    pub baseline_ms_per_frame: f64,
+    pub baseline_classified_frames: usize,
+    pub speedup: f64,
+}
+
+/// `n` still PTZ frames of the scenario at its home pose (after `skip_s` of traffic).
+pub fn ptz_frames(scenario: Scenario, n: usize, skip_s: f64) -> Result<Vec<BgrImage>, PtzBenchError> {
+    let mut sim = Simulator::new(scenario)?;
+    for _ in 0..(skip_s * sim.fps()).round() as u64 {
+        sim.step();
+    }
+    let home = sim.ptz_home();
+    let mut out = Vec::with_capacity(n);
+    for _ in 0..n {
+        let mut f = BgrImage::new(0, 0);
+        sim.render_ptz(home, home, &mut f);
+        out.push(f);
+        sim.step();
+    }
+    Ok(out)
+}
+
+/// The timed loop: one per configuration, state kept across frames as in the PTZ loop.
+pub struct PtzFrameLoop<'m> {
+    fg: PtzForeground,
+    ex: PtzExtractors,
+    models: &'m PtzClassifier,
+    /// Time per stage: mog2, crop, hog, svm.
+    pub times: [Duration; 4],
+    pub classified: usize,
+}
+
+impl<'m> PtzFrameLoop<'m> {
+    pub fn new(params: ForegroundParams, models: &'m PtzClassifier) -> Result<Self, PtzBenchError> {
+        Ok(Self { fg: PtzForeground::new(params)?, ex: PtzExtractors::new()?, models, times: [Duration::ZERO; 4], classified: 0 })
+    }
+
+    /// One still frame; returns the classes the two SVMs gave its largest blob, if any.
+    pub fn process(&mut self, frame: &BgrImage) -> Result<Option<[crate::class::ObjectClass; 2]>, PtzBenchError> {
+        let t0 = Instant::now();
+        let r = self.fg.feed(frame, false)?;
+        let t1 = Instant::now();
+        self.times[0] += t1 - t0;
+        let ForegroundResult::Ready { blob: Some(b) } = r else { return Ok(None) };
+        let gray = crate::video::gray_to_mat(&frame.to_gray())?;
+        let t2 = Instant::now();
+        let pm = self.ex.for_route(PtzRoute::PedestrianMotorcycle).extract_mat(&gray, b.bbox)?;
+        let cv = self.ex.for_route(PtzRoute::CarVan).extract_mat(&gray, b.bbox)?;
+        let t3 = Instant::now();
+        let _route = self.models.decider.route(b.bbox.h / b.bbox.w.max(1e-9));
+        let a = self.models.pedestrian_motorcycle.predict(&pm)?.0;
+        let c = self.models.car_van.predict(&cv)?.0;
+        let t4 = Instant::now();
+        self.times[1] += t2 - t1;
+        self.times[2] += t3 - t2;
+        self.times[3] += t4 - t3;
+        self.classified += 1;
+        Ok(Some([a, c]))
+    }
+}
+
+/// Index of the `k`-th frame of a forwards-then-backwards play of `n` frames.
+pub fn ping_pong(k: usize, n: usize) -> usize {
+    if n < 2 {
+        return 0;
+    }
+    let p = k % (2 * n - 2);
+    if p < n {
+        p
+    } else {
+        2 * n - 2 - p
+    }
+}
+
+/// Runs `frames` timed frames of `lp` over `input` (after one warm-up pass); returns seconds.
+fn time_loop(lp: &mut PtzFrameLoop, input: &[BgrImage], frames: usize) -> Result<f64, PtzBenchError> {
+    for f in input {
+        lp.process(f)?;
+    }
+    lp.times = [Duration::ZERO; 4];
+    lp.classified = 0;
+    let t = Instant::now();
+    for k in 0..frames {
+        lp.process(&input[ping_pong(k, input.len())])?;
+    }
+    Ok(t.elapsed().as_secs_f64())
+}
+
+/// Times our loop (MOG2 at `params.downscale`) and the full-resolution baseline on the same
+/// frames, one thread, one after the other.
+pub fn run(input: &[BgrImage], models: &PtzClassifier, params: ForegroundParams, frames: usize) -> Result<PtzBenchReport, PtzBenchError> {
+    opencv::core::set_num_threads(1)?;
+    let n = frames.max(1);
+    let mut ours = PtzFrameLoop::new(params, models)?;
+    let ours_s = time_loop(&mut ours, input, n)?;
+    let mut base = PtzFrameLoop::new(ForegroundParams { downscale: 1, ..params }, models)?;
+    let base_s = time_loop(&mut base, input, n)?;
+    let ms = |d: Duration| d.as_secs_f64() * 1e3 / n as f64;
+    let stages = ["mog2", "crop", "hog", "svm"].iter().zip(ours.times).map(|(k, d)| (k.to_string(), ms(d))).collect();
+    let crop_ms = (ours.times[2] + ours.times[3]).as_secs_f64() * 1e3 / ours.classified.max(1) as f64;
+    let (w, h) = input.first().map_or((0, 0), |f| (f.width, f.height));
+    Ok(PtzBenchReport {
+        width: w,
+        height: h,
+        frames: n,
+        fps: n as f64 / ours_s,
+        ms_per_frame: ours_s * 1e3 / n as f64,
+        stages,
+        classified_frames: ours.classified,
+        ms_per_crop: crop_ms,
+        baseline_fps: n as f64 / base_s,
+        baseline_ms_per_frame: base_s * 1e3 / n as f64,
+        baseline_classified_frames: base.classified,
+        speedup: base_s / ours_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ping_pong;
+
+    #[test]
+    fn ping_pong_plays_forwards_then_backwards() {
+        let v: Vec<usize> = (0..8).map(|k| ping_pong(k, 4)).collect();
+        assert_eq!(v, [0, 1, 2, 3, 2, 1, 0, 1]);
+        assert_eq!(ping_pong(5, 1), 0);
+    }
+}
