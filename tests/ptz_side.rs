@@ -211,3 +211,55 @@ mod ptz_loop {
         assert!(ptz.delay_model().moves_seen() >= 1);
     }
 }
+
+mod hybrid {
+    use super::scenario;
+    use hybridcam::class::ObjectClass;
+    use hybridcam::classify::knn::KnnModel;
+    use hybridcam::classify::svm::{PtzClassifier, PtzRoute};
+    use hybridcam::lockstep::hybrid_eval::{evaluate_hybrid, lead_by_name, HybridEvalParams};
+    use hybridcam::lockstep::omni_eval::OmniEvalParams;
+    use hybridcam::mapping::lut::Lut;
+    use hybridcam::ptz::foreground::ForegroundParams;
+    use std::path::Path;
+
+    /// A short run on a quarter-size PTZ: omni, PTZ-only and hybrid are scored on the same
+    /// objects, the hybrid route follows the omni class, and following yields frames.
+    #[test]
+    fn hybrid_eval_scores_the_same_objects_and_follows_pedestrians() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let knn = KnnModel::load(&root.join("training/models/knn.json")).unwrap();
+        let lut = Lut::load(&root.join("lut/default.json")).unwrap();
+        let models = PtzClassifier::load_dir(&root.join("training/models")).unwrap();
+        let sc = scenario(&["ptz.width=256", "ptz.height=192", "traffic.pedestrian.rate_per_min=12"]);
+        let params = HybridEvalParams {
+            omni: OmniEvalParams { seconds: 24.0, ..Default::default() },
+            target_class: Some(ObjectClass::Pedestrian),
+            foreground: ForegroundParams { min_area_px: 60.0, downscale: 2, ..Default::default() },
+            ..Default::default()
+        };
+        let r = evaluate_hybrid(sc, &knn, None, &lut, &models, &params, |_, _| {}).unwrap();
+        let total = r.omni.classification.total;
+        assert!(total >= 3, "{total} crossing objects");
+        assert_eq!((r.ptz_only.classification.total, r.hybrid.classification.total), (total, total));
+        assert_eq!(r.per_object.len() as u64, total);
+        assert!(r.ptz_only.classification.classified >= 1, "the PTZ classified nothing: {:?}", r.per_object);
+        // The hybrid answer exists only with an omni class and a PTZ vote, and its route is the
+        // omni class's: wrong_svm counts exactly the objects the omni loop misrouted.
+        let misrouted = r
+            .per_object
+            .iter()
+            .filter(|o| o.hybrid.is_some() && o.omni.map(PtzRoute::for_class) != Some(PtzRoute::for_class(o.class)))
+            .count() as u64;
+        assert_eq!(r.hybrid.wrong_svm, misrouted);
+        for o in &r.per_object {
+            assert!(o.hybrid.is_none() || (o.omni.is_some() && o.ptz_frames > 0), "{o:?}");
+            assert_eq!(o.ptz_only.is_some(), o.ptz_frames > 0, "{o:?}");
+        }
+        let f = r.follow.expect("follow figures with a target class");
+        assert!(f.frames > 0 && f.targets >= 1, "{f:?}");
+        assert!((0.0..=1.0).contains(&f.on_target_ratio) && (0.0..=1.0).contains(&f.mean_fill), "{f:?}");
+        assert!(f.visible_frames + f.unmatched_frames <= f.frames, "{f:?}");
+        assert!(lead_by_name("paper").is_ok() && lead_by_name("sideways").is_err());
+    }
+}

@@ -319,7 +319,7 @@ pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bo
     let (r, h): (OmniEvalReport, Option<HybridEvalReport>) = if ptz_side {
         let lut = Lut::load(&lut_path)?;
         let models = PtzClassifier::load_dir(&models_path)?;
-        let hp = HybridEvalParams { omni: params, lead, target_class: hybrid.target_class, follow_zoom: !hybrid.no_follow_zoom };
+        let hp = HybridEvalParams { omni: params, lead, target_class: hybrid.target_class, follow_zoom: !hybrid.no_follow_zoom, ..Default::default() };
         let h = evaluate_hybrid(sc, &model, cfg_override, &lut, &models, &hp, tick)?;
         (h.omni.clone(), Some(h))
     } else {

@@ -29,6 +29,7 @@ use crate::image::BgrImage;
 use crate::mapping::lead::LeadMode;
 use crate::mapping::lut::Lut;
 use crate::omni::pipeline::OmniConfig;
+use crate::ptz::foreground::ForegroundParams;
 use crate::ptz::pipeline::{PtzLoopConfig, PtzPipeline, PtzVotes};
 use crate::ptz::scheduler::Job;
 use crate::sim::scenario::Scenario;
@@ -49,11 +50,13 @@ pub struct HybridEvalParams {
     pub target_class: Option<ObjectClass>,
     /// Zoom while following.
     pub follow_zoom: bool,
+    /// PTZ foreground settings (the defaults suit 1024x768 PTZ frames).
+    pub foreground: ForegroundParams,
 }
 
 impl Default for HybridEvalParams {
     fn default() -> Self {
-        Self { omni: OmniEvalParams::default(), lead: PtzLoopConfig::default().lead, target_class: None, follow_zoom: true }
+        Self { omni: OmniEvalParams::default(), lead: PtzLoopConfig::default().lead, target_class: None, follow_zoom: true, foreground: ForegroundParams::default() }
     }
 }
 
@@ -138,6 +141,7 @@ pub fn evaluate_hybrid(
         lead: params.lead,
         fps: sim.fps(),
         follow_zoom: params.follow_zoom,
+        foreground: params.foreground,
         hfov_1x_deg: s.ptz.hfov_deg,
         zoom_max: s.ptz.zoom_max,
         home: sim.ptz_home(),
