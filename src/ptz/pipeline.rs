@@ -66,6 +66,9 @@ pub struct PtzLoopConfig {
     pub follow_zoom: bool,
     /// Classify jobs zoom to this fraction of the zoom law (wider view: more frames per crossing).
     pub classify_zoom_factor: f64,
+    /// Follow jobs zoom to this fraction of the zoom law: the law frames the object tightly, and a
+    /// tight frame loses the target at the first prediction error of a slow camera.
+    pub follow_zoom_factor: f64,
     /// Follow re-commands when the target moved more than this fraction of the half field of view.
     pub follow_deadband: f64,
     /// A classify job ends once it has this many votes and the blob is gone...
@@ -91,6 +94,7 @@ impl Default for PtzLoopConfig {
             fps: 25.0,
             follow_zoom: true,
             classify_zoom_factor: 0.35,
+            follow_zoom_factor: 0.5,
             follow_deadband: 0.15,
             min_votes: 5,
             blob_gone_frames: 3,
@@ -480,10 +484,17 @@ impl<'m> PtzPipeline<'m> {
         }
     }
 
-    fn aim_point(&self, track: &OmniTrack, zoom: f64) -> Point2 {
+    /// Where to aim for a track. `following`: the camera keeps re-aiming, so the delay-aware lead
+    /// predicts only to when the camera gets there — the classify job's `extra_s` (time for MOG2
+    /// to warm up while the object walks into view) would put a followed target behind the view.
+    fn aim_point(&self, track: &OmniTrack, zoom: f64, following: bool) -> Point2 {
         let from = self.pose.unwrap_or(self.cfg.home);
         let delay = &self.delay;
-        self.cfg.lead.aim(track.centroid, track.velocity, track.theta_deg, self.cfg.fps, |p| match self.lut.lookup(p) {
+        let lead = match self.cfg.lead {
+            LeadMode::Delay { .. } if following => LeadMode::Delay { extra_s: 0.0 },
+            other => other,
+        };
+        lead.aim(track.centroid, track.velocity, track.theta_deg, self.cfg.fps, |p| match self.lut.lookup(p) {
             Lookup::Reachable { pan_deg, tilt_deg, .. } => {
                 let d = angle_diff_deg(pan_deg, from.pan_deg).abs().max((tilt_deg - from.tilt_deg).abs());
                 delay.predict_s(d) + if (zoom - from.zoom).abs() > 0.05 { 0.1 } else { 0.0 }
@@ -522,7 +533,7 @@ impl<'m> PtzPipeline<'m> {
                     return; // hold still
                 }
                 let zoom = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.classify_zoom_factor).max(1.0);
-                let p = self.aim_point(tr, zoom);
+                let p = self.aim_point(tr, zoom, false);
                 if let Some(pose) = self.pose_for(p, zoom).or_else(|| self.pose_for(tr.centroid, zoom)) {
                     if self.command(t_s, pose, driver) {
                         self.aimed_for = Some(job);
@@ -531,8 +542,8 @@ impl<'m> PtzPipeline<'m> {
                 }
             }
             (Job::Follow { .. }, Some(tr)) => {
-                let zoom = if self.cfg.follow_zoom { self.zoom_law.zoom(tr.bbox.area()) } else { self.target.map_or(1.0, |t| t.zoom) };
-                let p = self.aim_point(tr, zoom);
+                let zoom = if self.cfg.follow_zoom { (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).max(1.0) } else { self.target.map_or(1.0, |t| t.zoom) };
+                let p = self.aim_point(tr, zoom, true);
                 let Some(pose) = self.pose_for(p, zoom).or_else(|| self.pose_for(tr.centroid, zoom)) else { return };
                 let needs = match self.target.filter(|_| self.aimed_for == Some(job)) {
                     None => true,
