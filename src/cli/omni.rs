@@ -303,15 +303,9 @@ pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bo
     let sc = scenario.load()?;
     let seed = sc.seed;
     let bar = progress_bar(0, "eval");
-    let params = OmniEvalParams { seconds, ..Default::default() };
-    let mut cfg_override = None;
-    if omni.abl != AblMode::Site {
-        // The site calibration is applied by evaluate_omni; only the ABL mode changes here.
-        let sim = hybridcam::sim::Simulator::new(sc.clone())?;
-        let mut cfg = hybridcam::lockstep::omni_config_for(&sim);
-        cfg.abl = AblParams::for_mode(omni.abl);
-        cfg_override = Some(cfg);
-    }
+    // The site calibration is applied by the lockstep run; only the ABL mode can change here.
+    let abl = (omni.abl != AblMode::Site).then(|| AblParams::for_mode(omni.abl));
+    let params = OmniEvalParams { seconds, abl, ..Default::default() };
     let tick = |i, n| {
         bar.set_length(n);
         bar.set_position(i);
@@ -320,10 +314,10 @@ pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bo
         let lut = Lut::load(&lut_path)?;
         let models = PtzClassifier::load_dir(&models_path)?;
         let hp = HybridEvalParams { omni: params, lead, target_class: hybrid.target_class, follow_zoom: !hybrid.no_follow_zoom, ..Default::default() };
-        let h = evaluate_hybrid(sc, &model, cfg_override, &lut, &models, &hp, tick)?;
+        let h = evaluate_hybrid(sc, &model, None, &lut, &models, &hp, tick)?;
         (h.omni.clone(), Some(h))
     } else {
-        (evaluate_omni(sc, &model, cfg_override, &params, tick)?, None)
+        (evaluate_omni(sc, &model, None, &params, tick)?, None)
     };
     bar.finish_and_clear();
     let mut timing = json!({ "omni_ms_per_frame": r.omni_ms_per_frame, "frames": r.frames });

@@ -23,6 +23,7 @@ use crate::omni::pipeline::{OmniConfig, OmniEvent, OmniPipeline};
 use crate::sim::scenario::Scenario;
 use crate::sim::Simulator;
 use crate::track::tracker::TrackState;
+use crate::omni::abl::AblParams;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::time::Instant;
@@ -35,11 +36,13 @@ pub struct OmniEvalParams {
     pub score: OmniScoreConfig,
     /// Report coasting (predicted, unmatched) tracks as hypotheses too.
     pub report_coasting: bool,
+    /// Background model to use instead of the site's (e.g. bgslibrary-exact ABL for comparison).
+    pub abl: Option<AblParams>,
 }
 
 impl Default for OmniEvalParams {
     fn default() -> Self {
-        Self { seconds: 60.0, warmup_s: 2.0, score: OmniScoreConfig::default(), report_coasting: true }
+        Self { seconds: 60.0, warmup_s: 2.0, score: OmniScoreConfig::default(), report_coasting: true, abl: None }
     }
 }
 
@@ -94,7 +97,10 @@ pub fn evaluate_omni_with(
 ) -> Result<OmniEvalReport, LockstepError> {
     params.score.validate()?;
     let frames = frames_for(&sim, params.seconds)?;
-    let cfg = omni.unwrap_or_else(|| omni_config_for(&sim));
+    let mut cfg = omni.unwrap_or_else(|| omni_config_for(&sim));
+    if let Some(abl) = params.abl {
+        cfg.abl = abl;
+    }
     let mut score_cfg = params.score;
     // Objects smaller than the blobs the loop keeps are don't care (opening also trims a blob's
     // rim, hence the margin).
