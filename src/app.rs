@@ -235,6 +235,7 @@ impl App {
                 None => Aim::SimGeometry { omni: ptz_sim.omni_camera().clone(), rig: ptz_sim.ptz_rig().clone() },
             };
             let actor = PtzActor {
+                lockstep: matches!(pacing, Pacing::Lockstep { .. }),
                 driver: Box::new(driver),
                 clock,
                 camera: SimPtzCamera { sim: ptz_sim, mech, buf: BgrImage::new(0, 0) },
@@ -555,7 +556,14 @@ fn omni_loop(
             // Full: the encoder is still busy with an earlier frame; this one is not shown.
             let _ = out.encoder.try_send((next, img.clone()));
         }
-        match out.to_ptz.try_send(OmniMsg { frame: next, t_s, omni: frame }) {
+        let msg = OmniMsg { frame: next, t_s, omni: frame };
+        let sent = if matches!(pacing, Pacing::Lockstep { .. }) {
+            // Lockstep: wait for the PTZ actor rather than drop (see `PtzActor::lockstep`).
+            out.to_ptz.send(msg).map_err(|e| TrySendError::Disconnected(e.0))
+        } else {
+            out.to_ptz.try_send(msg)
+        };
+        match sent {
             Ok(()) => {}
             Err(TrySendError::Full(_)) => {
                 out.metrics.ptz_queue_dropped.fetch_add(1, Ordering::Relaxed);
@@ -681,6 +689,9 @@ impl SimPtzCamera {
 
 /// The PTZ actor: the one owner of the driver.
 struct PtzActor<'m> {
+    /// Lockstep pacing: every omni frame gets its PTZ frame (no catching up by skipping), so a
+    /// lockstep run is the same whatever else the machine is doing.
+    lockstep: bool,
     driver: Box<dyn PtzDriver>,
     /// The driver's clock: simulated time of the PTZ frame being handled.
     clock: SimClock,
@@ -729,7 +740,9 @@ impl PtzActor<'_> {
                 Err(RecvTimeoutError::Disconnected) => break,
             };
             let mut batch = vec![first];
-            batch.extend(omni.try_iter());
+            if !self.lockstep {
+                batch.extend(omni.try_iter());
+            }
             let dropped = batch.len() as u64 - 1;
             let Some(last) = batch.pop() else { continue };
             // Omni frames the PTZ could not keep up with: scheduled, not rendered.
