@@ -47,6 +47,7 @@ use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerError};
 use crate::sim::camera::{FisheyeCamera, PtzRig};
 use crate::sim::scenario::Scenario;
 use crate::sim::{SimError, Simulator};
+use crate::record::{Recorder, RecorderMode, RecorderReport};
 use crate::track::tracker::TrackState;
 use axum::body::Bytes;
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -66,6 +67,8 @@ const ANSWER_QUEUE: usize = 64;
 const PENDING_ANSWERS: usize = 256;
 /// Skipped jobs shown on the dashboard.
 const SKIPPED_SHOWN: usize = 8;
+/// Longest clip of one followed target; a longer follow continues in a new clip.
+const MAX_CLIP_S: f64 = 300.0;
 /// Frames per health window (fps and stage latencies are means over it).
 const HEALTH_WINDOW: u64 = 25;
 
@@ -123,6 +126,8 @@ pub struct ShutdownReport {
     pub ptz_frames: u64,
     /// The PTZ accepted the home command on the way out.
     pub ptz_homed: bool,
+    /// Clips of followed targets written (the last one finished on the way out) and lost.
+    pub clips: RecorderReport,
 }
 
 /// A running service (without the web server: [`serve`] adds it).
@@ -130,7 +135,7 @@ pub struct App {
     hub: hub::Hub,
     stop: Arc<AtomicBool>,
     omni: Option<JoinHandle<Result<u64, AppError>>>,
-    ptz: Option<JoinHandle<Result<(u64, bool), AppError>>>,
+    ptz: Option<JoinHandle<Result<PtzExit, AppError>>>,
     encoders: Vec<JoinHandle<()>>,
 }
 
@@ -184,6 +189,11 @@ impl App {
             ),
         }
         let (answers_tx, answers_rx) = std_mpsc::sync_channel::<PtzAnswerMsg>(ANSWER_QUEUE);
+        let mode = if matches!(pacing, Pacing::Lockstep { .. }) { RecorderMode::Lossless } else { RecorderMode::Live };
+        // No recordings folder is no reason to stop watching the road: warn and carry on.
+        let recorder = Recorder::start(&cfg.site.recordings, ptz_sim.fps(), MAX_CLIP_S, mode)
+            .map_err(|e| tracing::warn!("{e}: clips of followed targets are not recorded"))
+            .ok();
 
         let (omni_enc_tx, omni_enc_rx) = std_mpsc::sync_channel::<(u64, BgrImage)>(1);
         let (ptz_enc_tx, ptz_enc_rx) = std_mpsc::sync_channel::<(u64, BgrImage)>(1);
@@ -263,6 +273,7 @@ impl App {
                 snapshot,
                 encoder: ptz_enc_tx,
                 metrics,
+                recorder,
             };
             actor.run(from_omni, commands)
         })?;
@@ -294,14 +305,14 @@ impl App {
             Some(h) => h.join().map_err(joined("omni"))??,
             None => 0,
         };
-        let (ptz_frames, ptz_homed) = match self.ptz.take() {
+        let ptz = match self.ptz.take() {
             Some(h) => h.join().map_err(joined("ptz"))??,
-            None => (0, false),
+            None => PtzExit { frames: 0, homed: false, clips: RecorderReport::default() },
         };
         for h in self.encoders.drain(..) {
             h.join().map_err(joined("encoder"))?;
         }
-        Ok(ShutdownReport { omni_frames, ptz_frames, ptz_homed })
+        Ok(ShutdownReport { omni_frames, ptz_frames: ptz.frames, ptz_homed: ptz.homed, clips: ptz.clips })
     }
 }
 
@@ -724,10 +735,19 @@ struct PtzActor<'m> {
     snapshot: watch::Sender<Arc<PtzSnapshot>>,
     encoder: SyncSender<(u64, BgrImage)>,
     metrics: Arc<Metrics>,
+    /// Clips of followed targets; `None` when the recordings folder is unusable (logged at start).
+    recorder: Option<Recorder>,
+}
+
+/// What the PTZ thread reports when it ends.
+struct PtzExit {
+    frames: u64,
+    homed: bool,
+    clips: RecorderReport,
 }
 
 impl PtzActor<'_> {
-    fn run(mut self, omni: std_mpsc::Receiver<OmniMsg>, mut commands: mpsc::Receiver<PtzRequest>) -> Result<(u64, bool), AppError> {
+    fn run(mut self, omni: std_mpsc::Receiver<OmniMsg>, mut commands: mpsc::Receiver<PtzRequest>) -> Result<PtzExit, AppError> {
         self.publish();
         loop {
             while let Ok(req) = commands.try_recv() {
@@ -762,7 +782,30 @@ impl PtzActor<'_> {
         }
         let homed = self.call(|d| d.home()).is_ok();
         self.publish();
-        Ok((self.health.health.frames, homed))
+        // Finish the clip being written: a stopped service leaves only complete, playable clips.
+        let clips = match self.recorder.take() {
+            Some(r) => r.finish().unwrap_or_else(|e| {
+                tracing::error!("{e}");
+                RecorderReport { clips: 0, failed: 1 }
+            }),
+            None => RecorderReport::default(),
+        };
+        Ok(PtzExit { frames: self.health.health.frames, homed, clips })
+    }
+
+    /// Hands the PTZ frame just rendered to the recorder: recorded while the PTZ follows a target
+    /// (not while an operator holds it).
+    fn record(&mut self) {
+        let Some(rec) = self.recorder.as_mut() else { return };
+        let following = match self.ptz_loop.as_ref().map_or(&self.scheduler, |pl| pl.scheduler()).job() {
+            Job::Follow { track_id, .. } if !self.manual.is_some_and(|m| self.t_s < m.until_s) => {
+                let class = self.tracks.iter().find(|t| t.id == track_id).and_then(|t| t.class);
+                let target = self.ptz_loop.as_ref().map_or(&self.scheduler, |pl| pl.scheduler()).config().target_class;
+                class.or(target).map(|c| (track_id, c))
+            }
+            _ => None,
+        };
+        rec.frame(self.t_s, following, &self.camera.buf);
     }
 
     fn set_time(&mut self, t_s: f64) {
@@ -798,6 +841,7 @@ impl PtzActor<'_> {
             if self.metrics.viewers(Camera::Ptz) > 0 {
                 let _ = self.encoder.try_send((m.frame, img.clone()));
             }
+            self.record();
             let t2 = Instant::now();
             self.status = self.call(|d| d.status()).ok();
             self.health.frame(&[("steer", (t1 - t0).as_nanos() as u64), ("render", (t2 - t1).as_nanos() as u64)]);
@@ -810,6 +854,7 @@ impl PtzActor<'_> {
     /// the camera the loop only schedules.
     fn step_loop(&mut self, m: &OmniMsg) {
         let t0 = Instant::now();
+        self.tracks.clone_from(&m.omni.tracks);
         let status = self.driver.status();
         // A failed status call is reported by the loop (as a driver failure event).
         if status.is_ok() {
@@ -820,6 +865,7 @@ impl PtzActor<'_> {
         if self.metrics.viewers(Camera::Ptz) > 0 {
             let _ = self.encoder.try_send((m.frame, img.clone()));
         }
+        self.record();
         let t1 = Instant::now();
         if self.manual_active() {
             self.observe(&m.omni);

@@ -33,6 +33,7 @@ pub mod mapping;
 pub mod omni;
 pub mod settings;
 pub mod ptz;
+pub mod record;
 pub mod sim;
 pub mod track;
 pub mod video;

@@ -155,24 +155,51 @@ pub fn gray_to_mat(img: &GrayImage) -> Result<Mat, opencv::Error> {
     m.try_clone()
 }
 
-/// Writes an AVI (Motion-JPEG) file frame by frame; MJPG plays everywhere and encodes
-/// deterministically, so two renders of one seed give identical files.
-pub struct AviWriter {
+/// The codecs hybridcam writes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Codec {
+    /// Motion-JPEG in AVI: plays everywhere and encodes deterministically, so two renders of one
+    /// seed give identical files (the simulator's renders).
+    Mjpg,
+    /// VP8 in WebM: what a browser's `<video>` plays without plug-ins (the recorded clips).
+    Vp8,
+}
+
+impl Codec {
+    fn fourcc(self) -> opencv::Result<i32> {
+        match self {
+            Codec::Mjpg => videoio::VideoWriter::fourcc('M', 'J', 'P', 'G'),
+            Codec::Vp8 => videoio::VideoWriter::fourcc('V', 'P', '8', '0'),
+        }
+    }
+
+    /// The file extension OpenCV picks the container from.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Codec::Mjpg => "avi",
+            Codec::Vp8 => "webm",
+        }
+    }
+}
+
+/// Writes a video file frame by frame.
+pub struct VideoFileWriter {
     writer: videoio::VideoWriter,
     path: PathBuf,
     size: (usize, usize),
 }
 
-impl AviWriter {
-    /// Creates `path` for `width` x `height` colour frames at `fps`.
-    pub fn create(path: &Path, width: usize, height: usize, fps: f64) -> Result<Self, VideoError> {
+impl VideoFileWriter {
+    /// Creates `path` for `width` x `height` colour frames at `fps`. The container comes from the
+    /// extension, which must suit the codec ([`Codec::extension`]).
+    pub fn create(path: &Path, width: usize, height: usize, fps: f64, codec: Codec) -> Result<Self, VideoError> {
         let err = |reason: String| VideoError::Write { path: path.to_path_buf(), reason };
         let name = path.to_str().ok_or_else(|| err("path is not valid UTF-8".into()))?;
-        let fourcc = videoio::VideoWriter::fourcc('M', 'J', 'P', 'G').map_err(|e| err(cv_reason(e)))?;
+        let fourcc = codec.fourcc().map_err(|e| err(cv_reason(e)))?;
         let size = Size::new(width as i32, height as i32);
         let writer = videoio::VideoWriter::new(name, fourcc, fps, size, true).map_err(|e| err(cv_reason(e)))?;
         if !writer.is_opened().map_err(|e| err(cv_reason(e)))? {
-            return Err(err("OpenCV could not create the file (folder missing or no MJPG encoder)".into()));
+            return Err(err(format!("OpenCV could not create the file (folder missing or no {codec:?} encoder)")));
         }
         Ok(Self { writer, path: path.to_path_buf(), size: (width, height) })
     }
@@ -278,7 +305,7 @@ mod tests {
     fn avi_round_trip_keeps_size_and_count() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("v.avi");
-        let mut w = AviWriter::create(&p, 64, 48, 25.0).unwrap();
+        let mut w = VideoFileWriter::create(&p, 64, 48, 25.0, Codec::Mjpg).unwrap();
         for _ in 0..5 {
             w.write(&test_image(64, 48)).unwrap();
         }

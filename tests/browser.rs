@@ -153,7 +153,10 @@ fn dashboard_in_headless_chromium() {
     }
     let dir = tempfile::tempdir().unwrap();
     let config = dir.path().join("serve.toml");
-    std::fs::write(&config, format!("[site]\nrecordings = {:?}\n", dir.path().join("recordings"))).unwrap();
+    let recordings = dir.path().join("recordings");
+    std::fs::write(&config, format!("[site]\nrecordings = {recordings:?}\n")).unwrap();
+    // A clip written by our recorder, to play in the page: the browser must decode what we write.
+    write_test_clip(&recordings);
     let mut serve = Proc(
         Command::new(env!("CARGO_BIN_EXE_hybridcam"))
             .args(["serve", "--bind", "127.0.0.1:0", "--config"])
@@ -230,7 +233,31 @@ fn dashboard_in_headless_chromium() {
     let status: Value = serde_json::from_str(&status).unwrap();
     assert_eq!(status["ptz"]["target_class"], "pedestrian", "the server agrees with the page");
     save_png("dashboard.png", wd.call("GET", "/screenshot", None).as_str().unwrap());
+
+    // The recordings panel lists the clip with its sidecar, and the page's player plays it.
+    let link = wait_for("the clip in the recordings panel", 30, || {
+        let v = wd.script("const a = document.querySelector('#recordings a'); return a ? a.textContent : null");
+        v.as_str().map(str::to_string)
+    });
+    assert!(link.contains("#42 motorcycle"), "{link}");
+    let a = wd.element("#recordings a");
+    wd.call("POST", &format!("/element/{a}/click"), Some(json!({})));
+    let played = wait_for("the clip to play in the page", 30, || {
+        let v = wd.script("const p = document.getElementById('player'); return p.readyState >= 2 && p.currentTime > 0 ? [p.videoWidth, p.videoHeight, p.duration] : null");
+        v.as_array().cloned()
+    });
+    assert_eq!((played[0].as_u64(), played[1].as_u64()), (Some(320), Some(240)), "{played:?}");
+    assert!((played[2].as_f64().unwrap() - 2.0).abs() < 0.2, "duration {played:?}");
+
+    // Follow a car, then stop the service while it records: the clip is finished, not lost.
+    let opt = wd.element("#target-class option[value='car']");
+    wd.call("POST", &format!("/element/{opt}/click"), Some(json!({})));
     wd.call("DELETE", "", None);
+    wait_for("the PTZ to follow a car", 150, || {
+        let (_, s) = http(port, "GET", "/api/status", None).ok()?;
+        let v: Value = serde_json::from_str(&s).ok()?;
+        (v["ptz"]["mode"] == "follow").then_some(())
+    });
 
     // Graceful shutdown: SIGTERM → PTZ home, exit 0.
     let pid = serve.0.id().to_string();
@@ -241,4 +268,32 @@ fn dashboard_in_headless_chromium() {
     }
     assert!(code.success(), "exit {code:?}; log:\n{}", log.join("\n"));
     assert!(log.iter().any(|l| l.contains("PTZ sent home")), "log:\n{}", log.join("\n"));
+    let clips: Vec<Value> = std::fs::read_dir(&recordings)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .map(|p| serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap())
+        .filter(|m: &Value| m["class"] == "car")
+        .collect();
+    assert!(!clips.is_empty(), "no car clip after following a car; log:\n{}", log.join("\n"));
+    assert!(clips.iter().all(|m| m["frames"].as_u64() > Some(0)), "{clips:?}");
+    let hidden = std::fs::read_dir(&recordings).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.')).count();
+    assert_eq!(hidden, 0, "a clip was left half-written at shutdown");
+}
+
+/// Two seconds of a moving gradient, recorded as the service records a followed target.
+fn write_test_clip(dir: &Path) {
+    use hybridcam::class::ObjectClass;
+    use hybridcam::record::{Recorder, RecorderMode};
+    let mut rec = Recorder::start(dir, 25.0, 60.0, RecorderMode::Lossless).unwrap();
+    let mut img = hybridcam::image::BgrImage::new(320, 240);
+    for i in 0..50usize {
+        for y in 0..240 {
+            for x in 0..320 {
+                img.set(x, y, [((x + 4 * i) % 256) as u8, (y % 256) as u8, 128]);
+            }
+        }
+        rec.frame(i as f64 * 0.04, Some((42, ObjectClass::Motorcycle)), &img);
+    }
+    assert_eq!(rec.finish().unwrap().clips, 1);
 }

@@ -40,6 +40,14 @@ fn fixture(token: Option<&str>) -> Fixture {
     let rec = dir.path().join("recordings");
     std::fs::create_dir(&rec).unwrap();
     std::fs::write(rec.join("follow_0001_car.mp4"), b"not really a video").unwrap();
+    std::fs::write(
+        rec.join("follow_0001_car.json"),
+        r#"{"video":"follow_0001_car.mp4","track_id":12,"class":"car","start_s":1.0,"end_s":4.5,"started_unix_s":0,
+            "frames":88,"dropped_frames":0,"width":1024,"height":768,"fps":25.0,"end_reason":"follow ended"}"#,
+    )
+    .unwrap();
+    // Half-written clips are hidden; sidecars are not listed as recordings of their own.
+    std::fs::write(rec.join(".part-follow_0002_van.webm"), b"half").unwrap();
     std::fs::write(dir.path().join("secret.txt"), b"outside").unwrap();
     let web = WebSettings { recordings: rec, token: token.map(String::from), max_body_bytes: 1024 };
     let (mut publishers, hub) = hub::hub(web);
@@ -237,6 +245,20 @@ async fn recordings_list_serve_and_refuse_traversal() {
     assert_eq!(s, StatusCode::OK);
     assert_eq!(v["recordings"][0]["name"], "follow_0001_car.mp4");
     assert_eq!(v["recordings"][0]["url"], "/recordings/follow_0001_car.mp4");
+    assert_eq!(v["recordings"].as_array().unwrap().len(), 1, "{v}");
+    assert_eq!(v["recordings"][0]["meta"]["track_id"], 12);
+    assert_eq!(v["recordings"][0]["meta"]["class"], "car");
+    // Byte ranges, as a <video> element asks for them to seek.
+    let req = Request::get("/recordings/follow_0001_car.mp4").header(header::RANGE, "bytes=4-9").body(Body::empty()).unwrap();
+    let resp = f.router.clone().oneshot(req).await.unwrap();
+    assert_eq!(resp.status(), StatusCode::PARTIAL_CONTENT);
+    assert_eq!(resp.headers()[header::CONTENT_RANGE], "bytes 4-9/18");
+    let body = axum::body::to_bytes(resp.into_body(), 1 << 20).await.unwrap();
+    assert_eq!(&body[..], b"really");
+    let req = Request::get("/recordings/follow_0001_car.mp4").header(header::RANGE, "bytes=50-").body(Body::empty()).unwrap();
+    let resp = f.router.clone().oneshot(req).await.unwrap();
+    assert_eq!(resp.status(), StatusCode::RANGE_NOT_SATISFIABLE);
+    assert_error(&f.router, get("/recordings/.part-follow_0002_van.webm"), StatusCode::BAD_REQUEST).await;
     let resp = f.router.clone().oneshot(get("/recordings/follow_0001_car.mp4")).await.unwrap();
     assert_eq!(resp.status(), StatusCode::OK);
     assert_eq!(resp.headers()[header::CONTENT_TYPE], "video/mp4");
@@ -376,6 +398,33 @@ async fn mjpeg_shares_the_latest_frame_and_counts_viewers() {
     assert_eq!(resp.status(), StatusCode::OK);
 }
 
+/// The clips in `dir` with their sidecars and the number of frames each video decodes to.
+fn recorded_clips(dir: &std::path::Path) -> Vec<(hybridcam::record::ClipMeta, u64)> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let path = e.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(!name.starts_with('.'), "a half-written clip was left behind: {name}");
+        if path.extension().is_some_and(|x| x == "webm") {
+            let sidecar = hybridcam::record::sidecar_path(&path);
+            let meta: hybridcam::record::ClipMeta = serde_json::from_slice(&std::fs::read(&sidecar).unwrap()).unwrap();
+            assert_eq!(meta.video, name);
+            let mut reader = hybridcam::video::VideoReader::open(path.to_str().unwrap()).unwrap();
+            let mut img = hybridcam::image::BgrImage::new(0, 0);
+            let mut n = 0;
+            while reader.read_bgr(&mut img).unwrap() {
+                n += 1;
+            }
+            out.push((meta, n));
+        }
+    }
+    out
+}
+
+fn ptz_frame_size(hub: &hybridcam::dashboard::hub::Hub) -> [usize; 2] {
+    hub.ptz.borrow().frame_size.unwrap()
+}
+
 fn test_config(recordings: PathBuf) -> Config {
     let mut raw = RawConfig::default();
     raw.site.recordings = Some(recordings);
@@ -432,15 +481,20 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
     let omni = hub.omni.borrow().clone();
     assert_eq!(omni.frame, frames - 1);
     assert!(omni.health.frames == frames);
+    let clips = recorded_clips(dir.path());
     let mut kinds = std::collections::BTreeSet::new();
     let mut followed = false;
+    let mut follow_ids = Vec::new();
     let mut answers = Vec::new();
     drop(r);
     for e in collector.join().unwrap() {
         match e {
             HubEvent::Schedule { event } => {
                 let v = serde_json::to_value(&event).unwrap();
-                followed |= v["event"] == "started" && v["kind"] == "follow";
+                if v["event"] == "started" && v["kind"] == "follow" {
+                    followed = true;
+                    follow_ids.push(v["track_id"].as_u64().unwrap());
+                }
                 kinds.insert(format!("schedule:{}", v["event"].as_str().unwrap()));
             }
             HubEvent::OmniEvent { event, .. } => {
@@ -463,6 +517,17 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
         assert!(kinds.contains(k), "no {k} among {kinds:?}");
     }
     assert!(followed, "the PTZ never followed a car: {kinds:?}");
+    // Every follow left a finished clip (the last one finished at shutdown) with its sidecar.
+    assert_eq!(report.clips.failed, 0);
+    assert_eq!(report.clips.clips as usize, clips.len());
+    assert!(!clips.is_empty(), "no clip was recorded");
+    for (meta, frames_decoded) in &clips {
+        assert!(follow_ids.contains(&meta.track_id), "clip of #{} that was never followed ({follow_ids:?})", meta.track_id);
+        assert_eq!(meta.class, ObjectClass::Car);
+        assert_eq!(meta.frames, *frames_decoded, "{meta:?}");
+        assert!(meta.frames > 0 && meta.end_s > meta.start_s && meta.dropped_frames == 0, "{meta:?}");
+        assert_eq!([meta.width, meta.height], ptz_frame_size(&hub));
+    }
     assert!(!answers.is_empty(), "no PTZ-only or hybrid answer in {frames} frames: {kinds:?}");
     // The log carries the answers of objects it has records of.
     let logged: Vec<u64> = journal.records.iter().filter(|r| r.ptz_only.is_some() || r.hybrid.is_some()).map(|r| r.track_id).collect();

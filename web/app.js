@@ -331,7 +331,12 @@ async function loadRecordings() {
     $("rec-dir").textContent = r.dir;
     const list = $("recordings");
     list.innerHTML = r.recordings.length
-      ? r.recordings.map((x) => `<li><a href="#" data-url="${x.url}">${x.name}</a><span class="mono dim">${fmt(x.bytes / 1e6, 1)} MB</span></li>`).join("")
+      ? r.recordings.map((x) => {
+          const m = x.meta;
+          const label = m ? `#${m.track_id} ${m.class} · ${fmt(m.end_s - m.start_s, 1)} s · ${m.frames} frames` : x.name;
+          const when = m ? `t=${fmt(m.start_s, 1)} s` : "";
+          return `<li><a href="#" data-url="${x.url}" title="${x.name}">${label}</a><span class="mono dim">${when} ${fmt(x.bytes / 1e6, 1)} MB</span></li>`;
+        }).join("")
       : '<li class="dim">none yet — clips of followed targets appear here</li>';
   } catch (e) {
     $("rec-dir").textContent = e.message;
@@ -386,6 +391,7 @@ function init() {
     ev.preventDefault();
     const p = $("player");
     p.hidden = false;
+    p.muted = true; // no sound track; muted playback is never blocked by autoplay rules
     p.src = url(a.dataset.url);
     p.play().catch(() => {});
   });

@@ -5,14 +5,15 @@ use super::hub::{Hub, PtzCommand, PtzRequest, PtzSnapshot};
 use crate::class::ObjectClass;
 use axum::body::{Body, Bytes};
 use axum::extract::{Path, State};
-use axum::http::header;
+use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::{Deserialize, Deserializer, Serialize};
 use serde_json::{json, Value};
 use std::path::PathBuf;
 use std::time::{Duration, UNIX_EPOCH};
-use tokio::io::AsyncReadExt;
+use crate::record::{sidecar_path, ClipMeta};
+use tokio::io::{AsyncReadExt, AsyncSeekExt};
 use tokio::sync::{mpsc, oneshot};
 
 /// Longest wait for the PTZ actor to answer a command.
@@ -119,7 +120,7 @@ pub async fn home(State(hub): State<Hub>) -> Result<Json<PtzSnapshot>, ApiError>
     send(&hub, PtzCommand::Home).await
 }
 
-/// One recorded clip.
+/// One recorded clip: the video and, when present, its sidecar.
 #[derive(Debug, Serialize)]
 pub struct Recording {
     pub name: String,
@@ -127,6 +128,12 @@ pub struct Recording {
     /// Seconds since the Unix epoch.
     pub modified_s: u64,
     pub url: String,
+    /// The sidecar (track id, class, start/end, frames); `None` when it is missing or unreadable.
+    pub meta: Option<ClipMeta>,
+}
+
+fn is_video(name: &str) -> bool {
+    matches!(content_type(name), "video/mp4" | "video/webm" | "video/x-matroska" | "video/x-msvideo")
 }
 
 /// File names the recordings endpoint serves: one plain path component of safe characters, no
@@ -165,17 +172,19 @@ pub async fn recordings(State(hub): State<Hub>) -> Result<Json<Value>, ApiError>
     while let Some(entry) = rd.next_entry().await.map_err(|e| ApiError::Internal(format!("recordings folder {}: {e}", dir.display())))? {
         let name = entry.file_name().to_string_lossy().into_owned();
         let Ok(meta) = entry.metadata().await else { continue };
-        if !meta.is_file() || !safe_name(&name) {
+        if !meta.is_file() || !safe_name(&name) || !is_video(&name) {
             continue;
         }
         let modified_s = meta.modified().ok().and_then(|t| t.duration_since(UNIX_EPOCH).ok()).map_or(0, |d| d.as_secs());
-        out.push(Recording { url: format!("/recordings/{name}"), name, bytes: meta.len(), modified_s });
+        let sidecar = tokio::fs::read(sidecar_path(&entry.path())).await.ok();
+        let clip = sidecar.and_then(|b| serde_json::from_slice::<ClipMeta>(&b).ok());
+        out.push(Recording { url: format!("/recordings/{name}"), name, bytes: meta.len(), modified_s, meta: clip });
     }
     out.sort_by(|a, b| b.modified_s.cmp(&a.modified_s).then_with(|| a.name.cmp(&b.name)));
     Ok(Json(json!({ "dir": dir, "recordings": out })))
 }
 
-pub async fn recording(State(hub): State<Hub>, Path(name): Path<String>) -> Result<Response, ApiError> {
+pub async fn recording(State(hub): State<Hub>, Path(name): Path<String>, headers: HeaderMap) -> Result<Response, ApiError> {
     if !safe_name(&name) {
         return Err(ApiError::BadRequest(format!("{name:?} is not a recording name")));
     }
@@ -188,24 +197,68 @@ pub async fn recording(State(hub): State<Hub>, Path(name): Path<String>) -> Resu
     if !real.starts_with(&real_dir) {
         return Err(ApiError::NotFound(format!("no recording {name:?}")));
     }
-    let file = tokio::fs::File::open(&real).await.map_err(|_| ApiError::NotFound(format!("no recording {name:?}")))?;
+    let mut file = tokio::fs::File::open(&real).await.map_err(|_| ApiError::NotFound(format!("no recording {name:?}")))?;
     let len = file.metadata().await.map(|m| m.len()).unwrap_or(0);
-    let stream = futures_util::stream::unfold(file, |mut f| async move {
-        let mut buf = vec![0u8; 64 * 1024];
+    // A browser's <video> asks for byte ranges to seek; serve one range, or the whole file.
+    let range = headers.get(header::RANGE).and_then(|v| v.to_str().ok()).map(|v| byte_range(v, len));
+    let (status, start, end) = match range {
+        None => (StatusCode::OK, 0, len),
+        Some(Some((a, b))) => (StatusCode::PARTIAL_CONTENT, a, b + 1),
+        Some(None) => {
+            return Ok((StatusCode::RANGE_NOT_SATISFIABLE, [(header::CONTENT_RANGE, format!("bytes */{len}"))]).into_response());
+        }
+    };
+    file.seek(std::io::SeekFrom::Start(start)).await.map_err(|e| ApiError::Internal(format!("recording {name:?}: {e}")))?;
+    let stream = futures_util::stream::unfold((file, end - start), |(mut f, left)| async move {
+        if left == 0 {
+            return None;
+        }
+        let mut buf = vec![0u8; (64 * 1024usize).min(left as usize)];
         match f.read(&mut buf).await {
             Ok(0) => None,
             Ok(n) => {
                 buf.truncate(n);
-                Some((Ok::<Bytes, std::io::Error>(Bytes::from(buf)), f))
+                Some((Ok::<Bytes, std::io::Error>(Bytes::from(buf)), (f, left - n as u64)))
             }
-            Err(e) => Some((Err(e), f)),
+            Err(e) => Some((Err(e), (f, 0))),
         }
     });
-    Ok((
-        [(header::CONTENT_TYPE, content_type(&name).to_string()), (header::CONTENT_LENGTH, len.to_string())],
+    let mut resp = (
+        status,
+        [
+            (header::CONTENT_TYPE, content_type(&name).to_string()),
+            (header::CONTENT_LENGTH, (end - start).to_string()),
+            (header::ACCEPT_RANGES, "bytes".to_string()),
+        ],
         Body::from_stream(stream),
     )
-        .into_response())
+        .into_response();
+    if status == StatusCode::PARTIAL_CONTENT {
+        if let Ok(v) = header::HeaderValue::from_str(&format!("bytes {start}-{}/{len}", end - 1)) {
+            resp.headers_mut().insert(header::CONTENT_RANGE, v);
+        }
+    }
+    Ok(resp)
+}
+
+/// The inclusive byte range of a `Range: bytes=a-b | a- | -n` header in a file of `len` bytes;
+/// `None` when it cannot be satisfied (or asks for several ranges, which we do not serve).
+pub fn byte_range(header: &str, len: u64) -> Option<(u64, u64)> {
+    let spec = header.trim().strip_prefix("bytes=")?;
+    if spec.contains(',') || len == 0 {
+        return None;
+    }
+    let (a, b) = spec.split_once('-')?;
+    let (a, b) = (a.trim(), b.trim());
+    let (start, end) = if a.is_empty() {
+        let n: u64 = b.parse().ok()?;
+        (len.saturating_sub(n), len - 1)
+    } else {
+        let start: u64 = a.parse().ok()?;
+        let end = if b.is_empty() { len - 1 } else { b.parse::<u64>().ok()?.min(len - 1) };
+        (start, end)
+    };
+    (start <= end && start < len).then_some((start, end))
 }
 
 #[cfg(test)]
@@ -217,6 +270,18 @@ mod tests {
         assert!(safe_name("follow_0012_car.mp4"));
         for bad in ["", "..", "../x", "a/b", ".hidden", "a\\b", "x%2F..", "é.mp4"] {
             assert!(!safe_name(bad), "{bad}");
+        }
+    }
+
+    #[test]
+    fn byte_ranges() {
+        assert_eq!(byte_range("bytes=0-99", 1000), Some((0, 99)));
+        assert_eq!(byte_range("bytes=500-", 1000), Some((500, 999)));
+        assert_eq!(byte_range("bytes=-100", 1000), Some((900, 999)));
+        assert_eq!(byte_range("bytes=900-5000", 1000), Some((900, 999)));
+        for bad in ["bytes=1000-", "bytes=5-2", "bytes=0-1,5-6", "items=0-1", "bytes=x-1", "bytes=0-1"] {
+            let len = if bad == "bytes=0-1" { 0 } else { 1000 };
+            assert_eq!(byte_range(bad, len), None, "{bad}");
         }
     }
 }

@@ -5,7 +5,7 @@ use crate::class::ObjectClass;
 use crate::driver::sim::PtzMechanics;
 use crate::driver::PtzPose;
 use crate::image::BgrImage;
-use crate::video::{self, AviWriter};
+use crate::video::{self, Codec, VideoFileWriter};
 use super::scenario::Scenario;
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
@@ -99,8 +99,8 @@ pub fn render_to_dir(scenario: Scenario, opts: &RenderOptions) -> Result<RenderS
     let names = ["omni.avi", "ptz.avi", "truth.jsonl", "omni_gt.txt"].map(|n| dir.join(n));
     let (ow, oh) = (sim.omni_camera().width, sim.omni_camera().height);
     let (pw, ph) = (sim.ptz_rig().width, sim.ptz_rig().height);
-    let mut omni_avi = AviWriter::create(&names[0], ow, oh, sim.fps())?;
-    let mut ptz_avi = AviWriter::create(&names[1], pw, ph, sim.fps())?;
+    let mut omni_avi = VideoFileWriter::create(&names[0], ow, oh, sim.fps(), Codec::Mjpg)?;
+    let mut ptz_avi = VideoFileWriter::create(&names[1], pw, ph, sim.fps(), Codec::Mjpg)?;
     let file = |p: &PathBuf| std::fs::File::create(p).map(std::io::BufWriter::new).map_err(io_err(p));
     let (mut truth_f, mut mot_f) = (file(&names[2])?, file(&names[3])?);
     let bar = (opts.progress && std::io::stderr().is_terminal()).then(|| {
