@@ -10,6 +10,7 @@ use hybridcam::classify::svm::PtzClassifier;
 use hybridcam::ptz::bench::{ping_pong, ptz_frames, PtzFrameLoop};
 use hybridcam::ptz::foreground::{ForegroundParams, PtzForeground};
 use hybridcam::sim::scenario::Scenario;
+use hybridcam::video::{Codec, FfmpegWriter, VideoFileWriter};
 use std::path::Path;
 
 fn ptz(c: &mut Criterion) {
@@ -37,6 +38,40 @@ fn ptz(c: &mut Criterion) {
                 lp.process(&frames[ping_pong(k, frames.len())]).unwrap()
             })
         });
+    }
+    g.finish();
+
+    // Recording a followed target: one 1024x768 frame into the clip. ffmpeg (x264 ultrafast,
+    // what the recorder uses; a child process, so its own threads) beside OpenCV's writers in the
+    // same run: H.264 (the fallback without ffmpeg), VP8 and Motion-JPEG. The recorder runs on its
+    // own thread, so this bounds the frame rate a clip keeps without dropping frames.
+    let dir = tempfile::tempdir().unwrap();
+    let mut g = c.benchmark_group("record_1024x768");
+    g.sample_size(20);
+    let f0 = &frames[0];
+    let ffmpeg = Path::new("ffmpeg");
+    if FfmpegWriter::available(ffmpeg) {
+        let mut w = FfmpegWriter::create(ffmpeg, &dir.path().join("bench_ffmpeg.mp4"), f0.width, f0.height, 25.0).unwrap();
+        let mut k = 0;
+        g.bench_function("ffmpeg_x264_ultrafast", |b| {
+            b.iter(|| {
+                k += 1;
+                w.write(&frames[ping_pong(k, frames.len())]).unwrap()
+            })
+        });
+        w.finish().unwrap();
+    }
+    for codec in [Codec::H264, Codec::Vp8, Codec::Mjpg] {
+        let path = dir.path().join(format!("bench.{}", codec.extension()));
+        let mut w = VideoFileWriter::create(&path, f0.width, f0.height, 25.0, codec).unwrap();
+        let mut k = 0;
+        g.bench_function(format!("opencv_{codec:?}").to_lowercase(), |b| {
+            b.iter(|| {
+                k += 1;
+                w.write(&frames[ping_pong(k, frames.len())]).unwrap()
+            })
+        });
+        w.finish().unwrap();
     }
     g.finish();
 }

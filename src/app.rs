@@ -47,7 +47,7 @@ use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerError};
 use crate::sim::camera::{FisheyeCamera, PtzRig};
 use crate::sim::scenario::Scenario;
 use crate::sim::{SimError, Simulator};
-use crate::record::{Recorder, RecorderMode, RecorderReport};
+use crate::record::{ClipEncoder, Recorder, RecorderMode, RecorderReport};
 use crate::track::tracker::TrackState;
 use axum::body::Bytes;
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -117,6 +117,16 @@ pub struct Site {
     /// H/W decider and SVMs of the PTZ loop. Without them (or without a LUT) the PTZ actor steers
     /// with a placeholder and classifies nothing.
     pub ptz_models: Option<PtzClassifier>,
+}
+
+/// The clip encoder, said once in the log so an installer knows why clips drop frames.
+fn clip_encoder() -> ClipEncoder {
+    let e = ClipEncoder::detect();
+    match &e {
+        ClipEncoder::Ffmpeg(p) => tracing::info!("clips of followed targets: H.264 through {}", p.display()),
+        ClipEncoder::OpenCv => tracing::warn!("ffmpeg not found: clips are encoded by OpenCV, which drops frames at 25 fps"),
+    }
+    e
 }
 
 /// What [`App::join`] reports.
@@ -191,7 +201,7 @@ impl App {
         let (answers_tx, answers_rx) = std_mpsc::sync_channel::<PtzAnswerMsg>(ANSWER_QUEUE);
         let mode = if matches!(pacing, Pacing::Lockstep { .. }) { RecorderMode::Lossless } else { RecorderMode::Live };
         // No recordings folder is no reason to stop watching the road: warn and carry on.
-        let recorder = Recorder::start(&cfg.site.recordings, ptz_sim.fps(), MAX_CLIP_S, mode)
+        let recorder = Recorder::start(&cfg.site.recordings, ptz_sim.fps(), MAX_CLIP_S, mode, clip_encoder())
             .map_err(|e| tracing::warn!("{e}: clips of followed targets are not recorded"))
             .ok();
 

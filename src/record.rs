@@ -1,9 +1,8 @@
 //! Clips of followed targets: every PTZ frame taken while the PTZ follows one object is written,
-//! at the PTZ camera's full resolution, to a WebM (VP8) file a browser plays, with a small JSON
+//! at the PTZ camera's full resolution, to an H.264 MP4 file a browser plays, with a small JSON
 //! sidecar (track id, class, start/end times, frame counts).
 //!
-//! Encoding is slow next to the PTZ loop (VP8 at 1024x768 costs about as much as rendering a
-//! frame), so it runs on its own thread ([`Recorder`]) behind a bounded queue: the PTZ actor hands
+//! Encoding is slow next to the PTZ loop, so it runs on its own thread ([`Recorder`]) behind a bounded queue: the PTZ actor hands
 //! frames over and never waits for the encoder ([`RecorderMode::Live`]); frames the encoder could
 //! not take are counted in the sidecar. A clip is written under a hidden name (leading dot, which
 //! the recordings endpoint never lists or serves) and renamed when it is complete, so an operator
@@ -12,7 +11,7 @@
 
 use crate::class::ObjectClass;
 use crate::image::BgrImage;
-use crate::video::{Codec, VideoError, VideoFileWriter};
+use crate::video::{Codec, FfmpegWriter, VideoError, VideoFileWriter};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
@@ -56,6 +55,28 @@ pub enum RecorderMode {
     /// Lockstep runs and tests: every frame is written, the caller waits when the queue is full,
     /// so the clip is the same whatever else the machine is doing.
     Lossless,
+}
+
+/// How clips are encoded.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ClipEncoder {
+    /// An `ffmpeg` program (x264, ultrafast): keeps up with 25 fps at 1024x768.
+    Ffmpeg(PathBuf),
+    /// OpenCV's own H.264 writer: needs no other program, but is several times slower, so a live
+    /// clip drops frames (counted in its sidecar).
+    OpenCv,
+}
+
+impl ClipEncoder {
+    /// `ffmpeg` from `PATH` when it runs, else OpenCV.
+    pub fn detect() -> ClipEncoder {
+        let ffmpeg = PathBuf::from("ffmpeg");
+        if FfmpegWriter::available(&ffmpeg) {
+            ClipEncoder::Ffmpeg(ffmpeg)
+        } else {
+            ClipEncoder::OpenCv
+        }
+    }
 }
 
 /// The JSON sidecar written beside each clip (`<clip>.json`).
@@ -113,13 +134,13 @@ impl Recorder {
     /// Starts the encoder thread writing into `dir` (created if missing) at `fps`. Clips longer
     /// than `max_clip_s` are closed and a new one is started for the same target, so one long
     /// follow never becomes one unbounded file.
-    pub fn start(dir: &Path, fps: f64, max_clip_s: f64, mode: RecorderMode) -> Result<Recorder, RecordError> {
+    pub fn start(dir: &Path, fps: f64, max_clip_s: f64, mode: RecorderMode, encoder: ClipEncoder) -> Result<Recorder, RecordError> {
         std::fs::create_dir_all(dir).map_err(|source| RecordError::Folder { path: dir.to_path_buf(), source })?;
         let (tx, rx) = mpsc::sync_channel(QUEUE_FRAMES);
         let dir = dir.to_path_buf();
         let thread = std::thread::Builder::new()
             .name("recorder".into())
-            .spawn(move || encode_clips(&dir, fps, rx))
+            .spawn(move || encode_clips(&dir, fps, &encoder, rx))
             .map_err(|e| RecordError::Thread(e.to_string()))?;
         Ok(Recorder { tx: Some(tx), thread: Some(thread), mode, open: None, dropped: 0, max_clip_s })
     }
@@ -222,9 +243,37 @@ impl Drop for Recorder {
     }
 }
 
+enum ClipWriter {
+    Ffmpeg(FfmpegWriter),
+    OpenCv(VideoFileWriter),
+}
+
+impl ClipWriter {
+    fn create(encoder: &ClipEncoder, path: &Path, width: usize, height: usize, fps: f64) -> Result<Self, VideoError> {
+        Ok(match encoder {
+            ClipEncoder::Ffmpeg(program) => ClipWriter::Ffmpeg(FfmpegWriter::create(program, path, width, height, fps)?),
+            ClipEncoder::OpenCv => ClipWriter::OpenCv(VideoFileWriter::create(path, width, height, fps, Codec::H264)?),
+        })
+    }
+
+    fn write(&mut self, image: &BgrImage) -> Result<(), VideoError> {
+        match self {
+            ClipWriter::Ffmpeg(w) => w.write(image),
+            ClipWriter::OpenCv(w) => w.write(image),
+        }
+    }
+
+    fn finish(self) -> Result<(), VideoError> {
+        match self {
+            ClipWriter::Ffmpeg(w) => w.finish(),
+            ClipWriter::OpenCv(w) => w.finish(),
+        }
+    }
+}
+
 /// A clip being written.
 struct OpenClip {
-    writer: Option<VideoFileWriter>,
+    writer: Option<ClipWriter>,
     part: PathBuf,
     meta: ClipMeta,
     /// A frame failed to write: the rest of the clip is dropped (one error logged, not one per frame).
@@ -232,7 +281,7 @@ struct OpenClip {
 }
 
 /// The recorder thread: writes clips until the channel closes.
-fn encode_clips(dir: &Path, fps: f64, rx: Receiver<Msg>) -> RecorderReport {
+fn encode_clips(dir: &Path, fps: f64, encoder: &ClipEncoder, rx: Receiver<Msg>) -> RecorderReport {
     let mut report = RecorderReport::default();
     let mut clip: Option<OpenClip> = None;
     let close = |clip: &mut Option<OpenClip>, reason: &str, report: &mut RecorderReport| {
@@ -262,7 +311,7 @@ fn encode_clips(dir: &Path, fps: f64, rx: Receiver<Msg>) -> RecorderReport {
                     c.meta.dropped_frames += 1;
                     continue;
                 }
-                if let Err(e) = write_frame(c, &image) {
+                if let Err(e) = write_frame(c, encoder, &image) {
                     tracing::error!("{e}; the rest of this clip is not recorded");
                     c.failed = true;
                     c.meta.dropped_frames += 1;
@@ -290,7 +339,7 @@ fn new_clip(dir: &Path, track_id: u64, class: ObjectClass, t_s: f64, fps: f64) -
         "follow_{started_unix_s}_{:09}ms_track{track_id}_{}.{}",
         (t_s * 1000.0).round() as u64,
         class.name(),
-        Codec::Vp8.extension()
+        Codec::H264.extension()
     );
     let part = dir.join(format!(".part-{video}"));
     let meta = ClipMeta {
@@ -311,9 +360,9 @@ fn new_clip(dir: &Path, track_id: u64, class: ObjectClass, t_s: f64, fps: f64) -
 }
 
 /// The writer is opened on the first frame, which gives the size.
-fn write_frame(c: &mut OpenClip, image: &BgrImage) -> Result<(), RecordError> {
+fn write_frame(c: &mut OpenClip, encoder: &ClipEncoder, image: &BgrImage) -> Result<(), RecordError> {
     if c.writer.is_none() {
-        c.writer = Some(VideoFileWriter::create(&c.part, image.width, image.height, c.meta.fps, Codec::Vp8)?);
+        c.writer = Some(ClipWriter::create(encoder, &c.part, image.width, image.height, c.meta.fps)?);
         c.meta.width = image.width;
         c.meta.height = image.height;
     }
@@ -329,7 +378,11 @@ fn close_clip(dir: &Path, mut c: OpenClip, reason: &str) -> Result<Option<ClipMe
     let Some(writer) = c.writer.take() else {
         return Ok(None);
     };
-    writer.finish()?;
+    if let Err(e) = writer.finish() {
+        // A broken file helps nobody; the error is logged by the caller.
+        let _ = std::fs::remove_file(&c.part);
+        return Err(e.into());
+    }
     c.meta.end_reason = reason.to_string();
     let video = dir.join(&c.meta.video);
     std::fs::rename(&c.part, &video).map_err(|source| RecordError::Finish { path: video.clone(), source })?;
@@ -339,7 +392,7 @@ fn close_clip(dir: &Path, mut c: OpenClip, reason: &str) -> Result<Option<ClipMe
     Ok(Some(c.meta))
 }
 
-/// `clip.webm` → `clip.json`.
+/// `clip.mp4` → `clip.json`.
 pub fn sidecar_path(video: &Path) -> PathBuf {
     video.with_extension("json")
 }
@@ -369,10 +422,26 @@ mod tests {
         out
     }
 
+    /// Both encoders, when this machine has ffmpeg (CI installs it).
+    fn encoders() -> Vec<ClipEncoder> {
+        let mut e = vec![ClipEncoder::OpenCv];
+        match ClipEncoder::detect() {
+            ClipEncoder::OpenCv => println!("ffmpeg not found: only OpenCV's encoder is tested"),
+            ffmpeg => e.push(ffmpeg),
+        }
+        e
+    }
+
     #[test]
     fn one_clip_per_follow_with_sidecar_and_playable_video() {
+        for encoder in encoders() {
+            one_clip_per_follow(encoder);
+        }
+    }
+
+    fn one_clip_per_follow(encoder: ClipEncoder) {
         let dir = tempfile::tempdir().unwrap();
-        let mut r = Recorder::start(dir.path(), 25.0, 60.0, RecorderMode::Lossless).unwrap();
+        let mut r = Recorder::start(dir.path(), 25.0, 60.0, RecorderMode::Lossless, encoder.clone()).unwrap();
         let car = Some((7, ObjectClass::Car));
         for i in 0..30u8 {
             let following = if (5..20).contains(&i) { car } else { None };
@@ -397,7 +466,7 @@ mod tests {
             assert_eq!((img.width, img.height), (64, 48));
             n += 1;
         }
-        assert_eq!(n, 15);
+        assert_eq!(n, 15, "{encoder:?}");
         // Nothing half-written is left behind.
         let hidden = std::fs::read_dir(dir.path()).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with('.')).count();
         assert_eq!(hidden, 0);
@@ -406,7 +475,7 @@ mod tests {
     #[test]
     fn long_follows_are_split_at_the_maximum_length() {
         let dir = tempfile::tempdir().unwrap();
-        let mut r = Recorder::start(dir.path(), 25.0, 1.0, RecorderMode::Lossless).unwrap();
+        let mut r = Recorder::start(dir.path(), 25.0, 1.0, RecorderMode::Lossless, ClipEncoder::detect()).unwrap();
         for i in 0..60 {
             r.frame(f64::from(i) * 0.04, Some((3, ObjectClass::Van)), &frame(9));
         }
@@ -420,7 +489,20 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let file = dir.path().join("not-a-folder");
         std::fs::write(&file, b"x").unwrap();
-        let err = Recorder::start(&file.join("rec"), 25.0, 60.0, RecorderMode::Live).err().unwrap();
+        let err = Recorder::start(&file.join("rec"), 25.0, 60.0, RecorderMode::Live, ClipEncoder::OpenCv).err().unwrap();
         assert!(err.to_string().contains("not-a-folder"), "{err}");
+    }
+
+    #[test]
+    fn an_encoder_that_fails_loses_that_clip_only() {
+        let dir = tempfile::tempdir().unwrap();
+        // A program that exits at once: the clip fails, the recorder reports it and carries on.
+        let broken = ClipEncoder::Ffmpeg(PathBuf::from("false"));
+        let mut r = Recorder::start(dir.path(), 25.0, 60.0, RecorderMode::Lossless, broken).unwrap();
+        for i in 0..10 {
+            r.frame(f64::from(i) * 0.04, Some((1, ObjectClass::Car)), &frame(3));
+        }
+        assert_eq!(r.finish().unwrap(), RecorderReport { clips: 0, failed: 1 });
+        assert!(clips(dir.path()).is_empty());
     }
 }

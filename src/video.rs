@@ -161,8 +161,11 @@ pub enum Codec {
     /// Motion-JPEG in AVI: plays everywhere and encodes deterministically, so two renders of one
     /// seed give identical files (the simulator's renders).
     Mjpg,
-    /// VP8 in WebM: what a browser's `<video>` plays without plug-ins (the recorded clips).
+    /// VP8 in WebM: royalty-free, every browser plays it, but slow to encode on noisy frames.
     Vp8,
+    /// H.264 in MP4 (x264 through OpenCV's FFmpeg backend): what browsers play, and the fastest
+    /// of the browser-playable codecs here (the recorded clips).
+    H264,
 }
 
 impl Codec {
@@ -170,6 +173,7 @@ impl Codec {
         match self {
             Codec::Mjpg => videoio::VideoWriter::fourcc('M', 'J', 'P', 'G'),
             Codec::Vp8 => videoio::VideoWriter::fourcc('V', 'P', '8', '0'),
+            Codec::H264 => videoio::VideoWriter::fourcc('a', 'v', 'c', '1'),
         }
     }
 
@@ -178,6 +182,7 @@ impl Codec {
         match self {
             Codec::Mjpg => "avi",
             Codec::Vp8 => "webm",
+            Codec::H264 => "mp4",
         }
     }
 }
@@ -221,6 +226,101 @@ impl VideoFileWriter {
     pub fn finish(mut self) -> Result<(), VideoError> {
         let path = self.path.clone();
         self.writer.release().map_err(|e| VideoError::Write { path, reason: cv_reason(e) })
+    }
+}
+
+/// Writes H.264 MP4 through an `ffmpeg` child process: raw BGR frames go to its stdin, x264 with
+/// the `ultrafast` preset encodes them, and `+faststart` puts the index first so a browser starts
+/// playing before the whole file has arrived. OpenCV's own FFmpeg writer takes no encoder options
+/// in Debian's build, and its default x264 / VP8 settings are several times too slow for 25 fps at
+/// 1024x768 on this class of machine (`cargo bench --bench ptz -- record`).
+pub struct FfmpegWriter {
+    child: std::process::Child,
+    stdin: Option<std::process::ChildStdin>,
+    path: PathBuf,
+    size: (usize, usize),
+}
+
+impl FfmpegWriter {
+    /// True when `program -version` runs: the encoder is there.
+    pub fn available(program: &Path) -> bool {
+        std::process::Command::new(program)
+            .arg("-version")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    }
+
+    /// Starts `program` writing `path` (an `.mp4`) from `width` x `height` frames at `fps`.
+    pub fn create(program: &Path, path: &Path, width: usize, height: usize, fps: f64) -> Result<Self, VideoError> {
+        use std::process::{Command, Stdio};
+        let err = |reason: String| VideoError::Write { path: path.to_path_buf(), reason };
+        if width == 0 || height == 0 || width % 2 == 1 || height % 2 == 1 {
+            return Err(err(format!("H.264 (yuv420p) needs even, non-zero frame sizes, not {width}x{height}")));
+        }
+        let mut child = Command::new(program)
+            .args(["-hide_banner", "-nostdin", "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "bgr24"])
+            .args(["-s", &format!("{width}x{height}"), "-r", &format!("{fps}"), "-i", "pipe:0", "-an"])
+            .args(["-c:v", "libx264", "-preset", "ultrafast", "-crf", "23", "-pix_fmt", "yuv420p"])
+            .args(["-movflags", "+faststart", "-f", "mp4"])
+            .arg(path)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| err(format!("cannot start {}: {e}", program.display())))?;
+        let stdin = child.stdin.take();
+        Ok(Self { child, stdin, path: path.to_path_buf(), size: (width, height) })
+    }
+
+    /// Appends one frame; it must have the size given at creation.
+    pub fn write(&mut self, frame: &BgrImage) -> Result<(), VideoError> {
+        use std::io::Write;
+        if (frame.width, frame.height) != self.size {
+            return Err(VideoError::Write {
+                path: self.path.clone(),
+                reason: format!("frame is {}x{}, the video is {}x{}", frame.width, frame.height, self.size.0, self.size.1),
+            });
+        }
+        let written = match self.stdin.as_mut() {
+            Some(stdin) => stdin.write_all(&frame.data),
+            None => Err(std::io::Error::new(std::io::ErrorKind::BrokenPipe, "encoder input closed")),
+        };
+        written.map_err(|e| {
+            self.stdin = None;
+            VideoError::Write { path: self.path.clone(), reason: format!("ffmpeg stopped taking frames: {e}{}", self.stderr_tail()) }
+        })
+    }
+
+    /// Closes the input and waits for ffmpeg to finish the file.
+    pub fn finish(mut self) -> Result<(), VideoError> {
+        self.stdin = None;
+        let status = self.child.wait().map_err(|e| VideoError::Write { path: self.path.clone(), reason: format!("ffmpeg: {e}") })?;
+        if status.success() {
+            Ok(())
+        } else {
+            Err(VideoError::Write { path: self.path.clone(), reason: format!("ffmpeg exited with {status}{}", self.stderr_tail()) })
+        }
+    }
+
+    /// What ffmpeg said on stderr (after it has exited or closed it), for error messages.
+    fn stderr_tail(&mut self) -> String {
+        use std::io::Read;
+        let mut text = String::new();
+        if let Some(mut e) = self.child.stderr.take() {
+            let _ = self.child.wait();
+            let _ = e.read_to_string(&mut text);
+        }
+        let text = text.trim();
+        if text.is_empty() { String::new() } else { format!(": {}", text.lines().last().unwrap_or(text)) }
+    }
+}
+
+impl Drop for FfmpegWriter {
+    fn drop(&mut self) {
+        self.stdin = None;
+        let _ = self.child.wait();
     }
 }
 

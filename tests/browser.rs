@@ -284,8 +284,8 @@ fn dashboard_in_headless_chromium() {
 /// Two seconds of a moving gradient, recorded as the service records a followed target.
 fn write_test_clip(dir: &Path) {
     use hybridcam::class::ObjectClass;
-    use hybridcam::record::{Recorder, RecorderMode};
-    let mut rec = Recorder::start(dir, 25.0, 60.0, RecorderMode::Lossless).unwrap();
+    use hybridcam::record::{ClipEncoder, Recorder, RecorderMode};
+    let mut rec = Recorder::start(dir, 25.0, 60.0, RecorderMode::Lossless, ClipEncoder::detect()).unwrap();
     let mut img = hybridcam::image::BgrImage::new(320, 240);
     for i in 0..50usize {
         for y in 0..240 {

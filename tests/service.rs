@@ -405,7 +405,7 @@ fn recorded_clips(dir: &std::path::Path) -> Vec<(hybridcam::record::ClipMeta, u6
         let path = e.unwrap().path();
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         assert!(!name.starts_with('.'), "a half-written clip was left behind: {name}");
-        if path.extension().is_some_and(|x| x == "webm") {
+        if path.extension().is_some_and(|x| x == "mp4") {
             let sidecar = hybridcam::record::sidecar_path(&path);
             let meta: hybridcam::record::ClipMeta = serde_json::from_slice(&std::fs::read(&sidecar).unwrap()).unwrap();
             assert_eq!(meta.video, name);
