@@ -8,7 +8,13 @@
 //! clamped: a clamped pose would point the camera somewhere the caller did not ask for, and the
 //! caller (the LUT / zoom law) is the one that can decide what to do instead.
 
+pub mod http;
+pub mod onvif;
+pub mod onvif_msg;
 pub mod sim;
+pub mod soap;
+pub mod wsse;
+pub mod xml;
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -101,6 +107,12 @@ pub enum PtzOp {
     Stop,
     Status,
     Home,
+    /// ONVIF RelativeMove (driver-specific, outside the trait).
+    MoveRelative,
+    /// ONVIF ContinuousMove (driver-specific, outside the trait).
+    MoveContinuous,
+    /// Listing, going to or storing presets and the home position.
+    Preset,
 }
 
 impl fmt::Display for PtzOp {
@@ -111,6 +123,9 @@ impl fmt::Display for PtzOp {
             PtzOp::Stop => "stop",
             PtzOp::Status => "status",
             PtzOp::Home => "home",
+            PtzOp::MoveRelative => "move_relative",
+            PtzOp::MoveContinuous => "move_continuous",
+            PtzOp::Preset => "preset",
         })
     }
 }
