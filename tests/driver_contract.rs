@@ -1,8 +1,8 @@
 //! The `PtzDriver` contract: one suite of checks, written once, run against every driver (as linfa
 //! runs one nearest-neighbour suite against every index). A driver joins with one line:
 //! `driver_contract!(my_driver, MyHarness::new());` where the harness implements
-//! [`DriverHarness`]. The simulated harness advances a `SimClock`; a real-camera harness (ONVIF)
-//! sleeps in real time and is run by hand (`#[ignore]`).
+//! [`DriverHarness`]. The simulated harness advances a `SimClock`; the ONVIF harness talks to a
+//! virtual camera process on loopback (tests/onvif.rs) and sleeps in real time.
 
 use hybridcam::clock::{Clock, SimClock};
 use hybridcam::driver::sim::{PtzDynamics, SimPtzDriver};
@@ -203,6 +203,28 @@ macro_rules! driver_contract {
     ($name:ident, $make:expr) => {
         driver_contract!($name, $make, );
     };
+    // `$make` gives an Option: None (the peer is not available, already reported) skips the check.
+    ($name:ident, optional $make:expr) => {
+        mod $name {
+            use super::*;
+            #[test]
+            fn starts_at_home_not_moving() { if let Some(mut h) = $make { check_starts_at_home_not_moving(&mut h) } }
+            #[test]
+            fn move_reports_moving_then_settles_on_time() {
+                if let Some(mut h) = $make { check_move_reports_moving_then_settles_on_time(&mut h) }
+            }
+            #[test]
+            fn stop_halts_motion() { if let Some(mut h) = $make { check_stop_halts_motion(&mut h) } }
+            #[test]
+            fn home_returns_home() { if let Some(mut h) = $make { check_home_returns_home(&mut h) } }
+            #[test]
+            fn out_of_range_is_rejected_and_driver_still_works() {
+                if let Some(mut h) = $make { check_out_of_range_is_rejected_and_driver_still_works(&mut h) }
+            }
+            #[test]
+            fn pan_takes_short_way_across_seam() { if let Some(mut h) = $make { check_pan_takes_short_way_across_seam(&mut h) } }
+        }
+    };
     ($name:ident, $make:expr, $(#[$attr:meta])*) => {
         mod $name {
             use super::*;
@@ -275,6 +297,53 @@ driver_contract!(
         settle_tolerance_deg: 0.05,
     })
 );
+
+/// The ONVIF driver against the ipycam-based virtual camera, in real time. `wait` sleeps so that
+/// the waits add up to real elapsed time: it subtracts the time spent in driver calls since the
+/// previous wait (the contract counts only the waits).
+pub struct OnvifHarness {
+    driver: hybridcam::driver::onvif::OnvifDriver,
+    calibration: hybridcam::driver::onvif::OnvifCalibration,
+    last_wait_end: std::time::Instant,
+    _peer: crate::onvif::IpycamPeer,
+}
+
+impl OnvifHarness {
+    pub fn new() -> Option<Self> {
+        let peer = crate::onvif::IpycamPeer::start()?;
+        let driver = peer.connect(crate::onvif::test_options()).unwrap_or_else(|e| panic!("ONVIF connect: {e}"));
+        let calibration = crate::onvif::peer_calibration();
+        Some(Self { driver, calibration, last_wait_end: std::time::Instant::now(), _peer: peer })
+    }
+}
+
+impl DriverHarness for OnvifHarness {
+    fn driver(&mut self) -> &mut dyn PtzDriver {
+        &mut self.driver
+    }
+    fn wait(&mut self, seconds: f64) {
+        let spent = self.last_wait_end.elapsed().as_secs_f64();
+        std::thread::sleep(std::time::Duration::from_secs_f64((seconds - spent).max(0.0)));
+        self.last_wait_end = std::time::Instant::now();
+    }
+    fn home_pose(&self) -> PtzPose {
+        self.calibration.to_pose(hybridcam::driver::onvif_msg::Generic { pan: 0.0, tilt: 0.0, zoom: 0.0 })
+    }
+    fn tolerance_deg(&self) -> f64 {
+        0.5
+    }
+    fn expected_settle_s(&self, from: PtzPose, to: PtzPose) -> f64 {
+        // The peer moves every axis at PEER_SPEED generic units per second, no acceleration.
+        let (a, b) = (self.calibration.to_generic(&from), self.calibration.to_generic(&to));
+        let d = (a.pan - b.pan).abs().max((a.tilt - b.tilt).abs()).max((a.zoom - b.zoom).abs());
+        d / crate::onvif::PEER_SPEED
+    }
+    fn poll_s(&self) -> f64 {
+        0.05
+    }
+}
+
+driver_contract!(onvif_ipycam, optional OnvifHarness::new());
 
 /// The suite must catch a broken driver: a driver that ignores speed limits (teleports) fails the
 /// timing check.

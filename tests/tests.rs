@@ -1,6 +1,7 @@
 //! The one integration-test binary (as ripgrep does): each module is one area of the system.
 
 mod driver_contract;
+mod onvif;
 mod sim_site;
 mod omni_pipeline;
 mod tracking;

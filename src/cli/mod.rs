@@ -4,6 +4,7 @@ mod common;
 mod lut;
 mod omni;
 mod serve;
+mod ptz_camera;
 mod ptz_side;
 mod sim;
 
@@ -100,6 +101,8 @@ pub enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Drive a real ONVIF PTZ camera: status, move, home, stop (JSON out).
+    Ptz(ptz_camera::PtzArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -153,5 +156,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Serve(a) => serve::run(a),
         Command::Calib(c) => ptz_side::calib(c),
         Command::DatasetPtz { scenario, seconds, lut, out } => ptz_side::dataset_ptz(&scenario, seconds, lut.as_deref(), &out),
+        Command::Ptz(a) => ptz_camera::run(a),
     }
 }

@@ -393,7 +393,7 @@ impl OnvifDriver {
                 tracing::info!(camera = %d.name, space, "default pan/tilt space is not the generic one; sending generic positions explicitly");
             }
         }
-        tracing::info!(camera = %d.name, profile = %d.profile, ptz = %d.ptz_url, "ONVIF PTZ connected");
+        tracing::debug!(camera = %d.name, profile = %d.profile, ptz = %d.ptz_url, "ONVIF PTZ connected");
         Ok(d)
     }
 
@@ -482,7 +482,11 @@ impl OnvifDriver {
 
     /// The raw GetStatus answer in generic units (for calibrating a camera by hand).
     pub fn status_generic(&mut self) -> Result<CameraStatus, DriverError> {
-        let op = PtzOp::Status;
+        self.read_status(PtzOp::Status)
+    }
+
+    /// GetStatus on behalf of `op` (errors name the operation the caller asked for).
+    fn read_status(&mut self, op: PtzOp) -> Result<CameraStatus, DriverError> {
         let a = self.ptz_call(op, msg::get_status(&self.profile.clone()), true)?;
         msg::status(&a).map_err(|p| DriverError::Protocol { op, detail: format!("GetStatus: {p}") })
     }
@@ -491,7 +495,8 @@ impl OnvifDriver {
     /// repeated relative move would go twice as far).
     pub fn move_relative(&mut self, dpan_deg: f64, dtilt_deg: f64, zoom_ratio: f64) -> Result<(), DriverError> {
         let op = PtzOp::MoveRelative;
-        let now = self.status()?.pose;
+        let here = self.read_status(op)?.position;
+        let now = self.calibration.to_pose(here);
         let target = PtzPose::new(now.pan_deg + dpan_deg, now.tilt_deg + dtilt_deg, now.zoom * zoom_ratio);
         self.limits.check(op, &PtzPose { pan_deg: self.calibration.unwrap_pan(target.pan_deg), ..target })?;
         let (g0, g1) = (self.calibration.to_generic(&now), self.calibration.to_generic(&target));
