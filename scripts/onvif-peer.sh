@@ -7,7 +7,7 @@ VENV="${HYBRIDCAM_ONVIF_VENV:-/var/cache/hybridcam-onvif-venv}"
 IPYCAM_VERSION=1.3.0
 if ! "$VENV/bin/python" -c "import ipycam, sys; sys.exit(ipycam.__version__ != '$IPYCAM_VERSION')" 2>/dev/null; then
   echo "installing ipycam $IPYCAM_VERSION into $VENV" >&2
-  python3 -m venv "$VENV"
+  "$(command -v python3 || echo /usr/bin/python3)" -m venv "$VENV"
   "$VENV/bin/pip" install -q --disable-pip-version-check "ipycam==$IPYCAM_VERSION" >&2
 fi
 echo "$VENV/bin/python"
