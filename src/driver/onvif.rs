@@ -110,7 +110,7 @@ impl OnvifCalibration {
             return bad("zoom_max", self.zoom_max, "must equal the last zoom_points factor");
         }
         for w in pts.windows(2) {
-            if !(w[1][0] > w[0][0] && w[1][1] > w[0][1]) || !w[1][1].is_finite() {
+            if !(w[1][0] > w[0][0] && w[1][1] > w[0][1] && w[1][1].is_finite()) {
                 return bad("zoom_points", w[1][0], "generic values and factors must both increase");
             }
         }
