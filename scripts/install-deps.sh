@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs the system packages hybridcam needs (Debian 12). Quick and silent when all are present.
 set -euo pipefail
-PKGS=(libopencv-dev clang libclang-dev pkg-config ffmpeg)
+PKGS=(libopencv-dev clang libclang-dev pkg-config ffmpeg python3 python3-venv)
 if [[ "${HYBRIDCAM_BROWSER_TESTS:-1}" == "1" ]]; then
   PKGS+=(chromium chromium-driver)
 fi
