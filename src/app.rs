@@ -29,7 +29,7 @@ use crate::class::ObjectClass;
 use crate::classify::knn::KnnModel;
 use crate::classify::svm::PtzClassifier;
 use crate::clock::SimClock;
-use crate::config::{Config, PtzConfig};
+use crate::config::{Config, OnvifConfig, PtzConfig, PtzDriverConfig};
 use crate::dashboard::hub::{
     self, Camera, ClassRecord, CommandError, DriverView, HubEvent, Jpeg, Journal, LoopHealth, ManualHold, Metrics,
     OmniGeometry, OmniSnapshot, PtzCommand, PtzMode, PtzRequest, PtzSnapshot, TrackView, WebSettings,
@@ -47,6 +47,7 @@ use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerError};
 use crate::sim::camera::{FisheyeCamera, PtzRig};
 use crate::sim::scenario::Scenario;
 use crate::sim::{SimError, Simulator};
+use crate::source::{self, FrameSource, Next, SimSource, SourceError, SourceSpec};
 use crate::track::tracker::TrackState;
 use axum::body::Bytes;
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -84,6 +85,11 @@ pub enum AppError {
     Dynamics(#[from] DynamicsError),
     #[error("PTZ driver at start-up: {0}")]
     Driver(#[from] DriverError),
+    /// The configured PTZ driver cannot be made (not in this build, or its settings are unusable).
+    #[error("PTZ driver: {0}")]
+    PtzDriver(String),
+    #[error("{0}")]
+    Source(#[from] SourceError),
     #[error("thread {name}: {reason}")]
     Thread { name: &'static str, reason: String },
     #[error("web server on {addr}: {source}")]
@@ -155,7 +161,18 @@ impl App {
 
         let omni_sim = Simulator::new(site.scenario.clone())?;
         let ptz_sim = Simulator::new(site.scenario)?;
-        let omni_cfg = omni_config_for(&omni_sim);
+        if let PtzDriverConfig::Onvif(o) = &cfg.ptz.driver {
+            make_ptz_driver(o)?;
+        }
+        let o = &cfg.omni;
+        let (omni_w, omni_h) = o.size.unwrap_or((omni_sim.scenario().omni.width as usize, omni_sim.scenario().omni.height as usize));
+        let mut omni_cfg = match o.size {
+            Some((w, h)) => crate::omni::pipeline::OmniConfig::for_size(w, h),
+            None => omni_config_for(&omni_sim),
+        };
+        omni_cfg.center = o.center.unwrap_or(omni_cfg.center);
+        omni_cfg.road_normal_deg = o.road_normal_deg.unwrap_or(omni_cfg.road_normal_deg);
+        omni_cfg.region_half_deg = o.region_half_deg.unwrap_or(omni_cfg.region_half_deg);
         // Fail now, not on the thread, if the model or config is unusable.
         OmniPipeline::new(omni_cfg, &site.model)?;
         let scheduler = Scheduler::new(cfg.ptz.scheduler)?;
@@ -174,7 +191,12 @@ impl App {
             home: ptz_sim.ptz_home(),
             ..Default::default()
         };
-        let (lut, ptz_models) = (site.lut, site.ptz_models);
+        let (mut lut, ptz_models) = (site.lut, site.ptz_models);
+        match (lut.as_mut(), cfg.ptz.zoom_law) {
+            (Some(l), Some(z)) => l.set_zoom_law(Some(z)),
+            (None, Some(_)) => tracing::warn!("ptz.zoom_law needs a LUT (site.lut); using the simulated site's geometry and the paper's law"),
+            _ => {}
+        }
         match (&lut, &ptz_models) {
             // Fail now, not on the thread, if the loop cannot be built.
             (Some(l), Some(m)) => drop(PtzPipeline::new(loop_cfg, l, m)?),
@@ -200,13 +222,21 @@ impl App {
             encoders.push(spawn(name, move || encoder(cam, rx, tx, q, max_w, &metrics))?);
         }
 
+        let is_sim = o.source.spec == SourceSpec::Sim;
         let geometry = OmniGeometry {
-            width: omni_sim.scenario().omni.width as usize,
-            height: omni_sim.scenario().omni.height as usize,
+            width: omni_w,
+            height: omni_h,
             center: omni_cfg.center,
             road_normal_deg: omni_cfg.road_normal_deg,
             region_half_deg: omni_cfg.region_half_deg,
-            circle_radius_px: omni_sim.omni_camera().circle_radius_px(),
+            circle_radius_px: if is_sim { omni_sim.omni_camera().circle_radius_px() } else { omni_w.min(omni_h) as f64 / 2.0 },
+        };
+        // The simulated site's camera, or a file / network camera (resized to the omni size).
+        let omni_source: Box<dyn FrameSource> = if is_sim {
+            Box::new(SimSource::new(omni_sim))
+        } else {
+            tracing::info!("omni source: {} at {omni_w}x{omni_h} (other sizes: {:?})", o.source.spec.describe(), o.source.fit);
+            source::open(&o.source, omni_w, omni_h)?
         };
         let omni_out = OmniOut {
             snapshot: p.omni,
@@ -219,7 +249,7 @@ impl App {
         };
         let model = site.model;
         let stop_o = Arc::clone(&stop);
-        let omni = spawn("omni", move || omni_loop(omni_sim, &model, omni_cfg, geometry, pacing, &stop_o, omni_out))?;
+        let omni = spawn("omni", move || omni_loop(omni_source, &model, omni_cfg, geometry, pacing, &stop_o, omni_out))?;
 
         let commands = p.commands;
         let zoom_follow = cfg.ptz.zoom_follow;
@@ -443,8 +473,21 @@ fn truth_match(bbox: &Rect, objects: &[crate::sim::truth::ObjectTruth]) -> Optio
         .map(|(_, c)| c)
 }
 
+/// The PTZ driver a real site configures. MERGE POINT (issue 6): the ONVIF driver goes here;
+/// until then a config with `ptz.driver = "onvif"` fails at start-up, before any thread starts.
+/// The simulated driver is built in [`App::start`] (it shares its mechanics with the PTZ renderer).
+fn make_ptz_driver(cfg: &OnvifConfig) -> Result<Box<dyn PtzDriver + Send>, AppError> {
+    Err(AppError::PtzDriver(format!(
+        "ptz.driver = \"onvif\" ({}): the ONVIF driver is not built into this build; use ptz.driver = \"sim\"",
+        crate::source::redact_url(&cfg.url)
+    )))
+}
+
+/// How long the omni loop waits before asking a source that has ended (or failed) again.
+const SOURCE_RETRY: Duration = Duration::from_millis(100);
+
 fn omni_loop(
-    mut sim: Simulator,
+    mut source: Box<dyn FrameSource>,
     model: &KnnModel,
     cfg: crate::omni::pipeline::OmniConfig,
     geometry: OmniGeometry,
@@ -453,8 +496,8 @@ fn omni_loop(
     out: OmniOut,
 ) -> Result<u64, AppError> {
     let mut pipeline = OmniPipeline::new(cfg, model)?;
-    let fps = sim.fps();
-    let period = Duration::from_secs_f64(1.0 / fps);
+    // Clocked sources (simulator, files) are paced here; a live camera paces itself.
+    let clocked = source.clocked_fps();
     let start = Instant::now();
     let mut img = BgrImage::new(0, 0);
     let mut next: u64 = 0;
@@ -466,30 +509,63 @@ fn omni_loop(
     // PTZ answers that came before the object's record (track ids grow: oldest first).
     let mut pending: BTreeMap<u64, PtzAnswerMsg> = BTreeMap::new();
     let mut processed = 0u64;
+    let mut last = OmniSnapshot { geometry: Some(geometry), camera: source.health(), ..Default::default() };
+    out.snapshot.send_replace(Arc::new(last.clone()));
     loop {
         if stop.load(Ordering::Acquire) {
             break;
         }
-        match pacing {
-            Pacing::RealTime => {
+        match (pacing, clocked) {
+            (Pacing::RealTime, Some(fps)) => {
                 let due = (start.elapsed().as_secs_f64() * fps).floor() as u64;
                 if due > next {
                     dropped += due - next;
                     next = due;
                 } else {
-                    sleep_until(start + period.mul_f64(next as f64), stop);
+                    sleep_until(start + Duration::from_secs_f64(next as f64 / fps), stop);
                 }
             }
-            Pacing::Lockstep { frames: Some(n) } if processed >= n => break,
-            Pacing::Lockstep { .. } => {}
+            (Pacing::Lockstep { frames: Some(n) }, _) if processed >= n => break,
+            _ => {}
         }
-        while sim.frame_index() < next {
-            sim.step();
-        }
-        let t_s = sim.time_s();
         let t0 = Instant::now();
-        sim.render_omni(&mut img);
+        let got = source.next_frame(next, &mut img);
         let render_ns = t0.elapsed().as_nanos() as u64;
+        let info = match got {
+            Ok(Next::Frame(info)) => info,
+            other => {
+                // No frame: keep the dashboard's view of the camera current, then ask again.
+                let idle = match other {
+                    Err(e) => {
+                        errors += 1;
+                        tracing::error!("omni frame {next}: {e}");
+                        if clocked.is_some() {
+                            next += 1;
+                        }
+                        clocked.is_none()
+                    }
+                    Ok(Next::Ended) => true,
+                    _ => false,
+                };
+                let camera = source.health();
+                if camera != last.camera || errors != last.health.errors {
+                    if camera.state != last.camera.state {
+                        tracing::info!("omni camera {}: {}", camera.source, camera.state.name());
+                    }
+                    last.camera = camera;
+                    last.health.errors = errors;
+                    out.snapshot.send_replace(Arc::new(last.clone()));
+                }
+                if idle {
+                    sleep_until(Instant::now() + SOURCE_RETRY, stop);
+                }
+                continue;
+            }
+        };
+        // Frames the source skipped to catch up with the clock, or a camera's late frames.
+        dropped += info.index.saturating_sub(next);
+        next = info.index;
+        let t_s = info.t_s;
         let before = *pipeline.stage_times();
         let frame = match pipeline.process_bgr(&img) {
             Ok(f) => f.clone(),
@@ -501,11 +577,11 @@ fn omni_loop(
             }
         };
         let t1 = Instant::now();
-        let truth = sim.truth();
+        let truth = source.truth();
         let mut tracks = Vec::with_capacity(frame.tracks.len());
         for t in &frame.tracks {
             if t.state != TrackState::Tentative && t.blob.is_some() {
-                if let Some(c) = truth_match(&t.bbox, &truth.objects) {
+                if let Some(c) = truth.as_ref().and_then(|truth| truth_match(&t.bbox, &truth.objects)) {
                     truth_of.insert(t.id, c);
                 }
             }
@@ -578,13 +654,8 @@ fn omni_loop(
         meter.frame(&stages);
         meter.health.dropped_frames = dropped;
         meter.health.errors = errors;
-        out.snapshot.send_replace(Arc::new(OmniSnapshot {
-            frame: next,
-            t_s,
-            geometry: Some(geometry),
-            tracks,
-            health: meter.health.clone(),
-        }));
+        last = OmniSnapshot { frame: next, t_s, geometry: Some(geometry), tracks, health: meter.health.clone(), camera: source.health() };
+        out.snapshot.send_replace(Arc::new(last.clone()));
         processed += 1;
         next += 1;
     }

@@ -26,12 +26,31 @@
 //! [stream]
 //! jpeg_quality = 75
 //! ptz_max_width = 1024         # the PTZ stream is downscaled to this width (px)
+//!
+//! [omni]
+//! source = "sim"               # "sim", "file:PATH" (or a plain path), or rtsp://… / http://…
+//! loop = true                  # files: start again at the end
+//! stall_timeout_s = 5.0        # cameras: no frame this long = down, reconnect
+//! resize = "fit"               # frames of another size: "fit" (letterbox), "stretch", "reject"
+//! [omni.reconnect]
+//! initial_s = 0.5              # backoff: first wait, doubled (factor) up to max_s
+//! max_s = 30.0
+//! factor = 2.0
+//!
+//! [ptz]
+//! driver = "sim"               # or "onvif" with [ptz.onvif]
 //! ```
+//!
+//! The full commented example is `site.example.toml` in the repository root.
 
 use crate::class::ObjectClass;
+use crate::geom::Point2;
+use crate::mapping::zoom::ZoomLaw;
 use crate::ptz::scheduler::{SchedulePolicy, SchedulerConfig};
 use crate::settings::{self, SettingsError};
+use crate::source::{Backoff, FrameFit, SourceSettings, SourceSpec};
 use serde::Deserialize;
+use std::fmt;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -50,6 +69,9 @@ pub enum ConfigError {
     /// A value of the right type but out of range.
     #[error("config key `{key}`: {message}")]
     Invalid { key: &'static str, message: String },
+    /// The PTZ password could not be read from where the config says it is.
+    #[error("config key `{key}`: {message}")]
+    Secret { key: &'static str, message: String },
 }
 
 fn invalid(key: &'static str, message: impl Into<String>) -> ConfigError {
@@ -64,6 +86,7 @@ pub struct RawConfig {
     pub site: RawSite,
     pub ptz: RawPtz,
     pub stream: RawStream,
+    pub omni: RawOmni,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -94,6 +117,80 @@ pub struct RawPtz {
     pub classify: Option<bool>,
     pub point_zoom: Option<f64>,
     pub manual_hold_s: Option<f64>,
+    pub driver: Option<PtzDriverKind>,
+    pub onvif: Option<RawOnvif>,
+    /// Overrides the LUT file's zoom law.
+    pub zoom_law: Option<ZoomLaw>,
+}
+
+/// `ptz.driver`.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PtzDriverKind {
+    #[default]
+    Sim,
+    Onvif,
+}
+
+/// `[ptz.onvif]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawOnvif {
+    pub url: Option<String>,
+    pub user: Option<String>,
+    /// Name of the environment variable holding the password.
+    pub password_env: Option<String>,
+    /// File holding the password (trailing newline ignored).
+    pub password_file: Option<PathBuf>,
+    pub timeout_s: Option<f64>,
+    pub calibration: Option<OnvifCalibration>,
+}
+
+/// `[ptz.onvif.calibration]`: the camera's generic spaces (pan/tilt −1..1, zoom 0..1) in
+/// hybridcam's degrees and zoom factor. A placeholder of the ONVIF driver's own calibration type
+/// (same field names), swapped in when the driver is merged.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OnvifCalibration {
+    /// Pan at generic −1 and +1 (degrees).
+    pub pan_min_deg: f64,
+    pub pan_max_deg: f64,
+    /// Tilt at generic −1 and +1 (degrees).
+    pub tilt_min_deg: f64,
+    pub tilt_max_deg: f64,
+    /// Zoom factor at generic zoom 1 (generic 0 is 1×).
+    pub zoom_max: f64,
+}
+
+/// `[omni]`: the omni camera's source and geometry.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawOmni {
+    pub source: Option<String>,
+    #[serde(rename = "loop")]
+    pub looping: Option<bool>,
+    pub stall_timeout_s: Option<f64>,
+    pub resize: Option<FrameFit>,
+    pub reconnect: RawBackoff,
+    /// Omni frame size for a file or camera (default: the scenario's omni size).
+    pub width: Option<usize>,
+    pub height: Option<usize>,
+    /// Fisheye centre (px; default the frame's middle).
+    pub center_x: Option<f64>,
+    pub center_y: Option<f64>,
+    /// Image direction of θ = 0 (degrees, 0 = +x, 90 = +y).
+    pub road_normal_deg: Option<f64>,
+    /// The classification region is |θ| ≤ this (degrees).
+    pub region_half_deg: Option<f64>,
+}
+
+/// `[omni.reconnect]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RawBackoff {
+    pub initial_s: Option<f64>,
+    pub max_s: Option<f64>,
+    pub factor: Option<f64>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -143,6 +240,107 @@ pub struct PtzConfig {
     pub zoom_follow: bool,
     pub point_zoom: f64,
     pub manual_hold_s: f64,
+    pub driver: PtzDriverConfig,
+    /// `None`: the LUT's zoom law (or the paper's).
+    pub zoom_law: Option<ZoomLaw>,
+}
+
+/// Which PTZ driver the service runs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PtzDriverConfig {
+    /// The simulated PTZ of the simulated site.
+    Sim,
+    Onvif(OnvifConfig),
+}
+
+/// Where the ONVIF password is (the config never holds the password itself).
+#[derive(Debug, Clone, PartialEq)]
+pub enum PasswordSource {
+    None,
+    Env(String),
+    File(PathBuf),
+}
+
+/// A password: its `Debug` and `Display` never show it.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Secret(String);
+
+impl Secret {
+    /// The password, for the one place that sends it (the driver's digest).
+    pub fn expose(&self) -> &str {
+        &self.0
+    }
+}
+
+impl fmt::Debug for Secret {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("Secret(***)")
+    }
+}
+
+/// A validated `[ptz.onvif]`.
+#[derive(Clone, PartialEq)]
+pub struct OnvifConfig {
+    /// Device service URL, e.g. `http://10.0.0.7/onvif/device_service` (no credentials in it).
+    pub url: String,
+    pub user: Option<String>,
+    pub password: PasswordSource,
+    pub timeout_s: f64,
+    pub calibration: OnvifCalibration,
+}
+
+impl fmt::Debug for OnvifConfig {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("OnvifConfig")
+            .field("url", &crate::source::redact_url(&self.url))
+            .field("user", &self.user)
+            .field("password", &self.password)
+            .field("timeout_s", &self.timeout_s)
+            .field("calibration", &self.calibration)
+            .finish()
+    }
+}
+
+impl OnvifConfig {
+    /// Reads the password from the environment variable or file the config names (`env`: the
+    /// environment lookup, passed in so tests need no process-wide state). `Ok(None)`: none set.
+    pub fn password(&self, env: impl Fn(&str) -> Option<String>) -> Result<Option<Secret>, ConfigError> {
+        match &self.password {
+            PasswordSource::None => Ok(None),
+            PasswordSource::Env(var) => match env(var) {
+                Some(p) if !p.is_empty() => Ok(Some(Secret(p))),
+                _ => Err(ConfigError::Secret {
+                    key: "ptz.onvif.password_env",
+                    message: format!("the environment variable {var} is not set or empty"),
+                }),
+            },
+            PasswordSource::File(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Secret {
+                    key: "ptz.onvif.password_file",
+                    message: format!("cannot read {}: {e}", path.display()),
+                })?;
+                let p = text.trim_end_matches(['\r', '\n']).to_string();
+                if p.is_empty() {
+                    return Err(ConfigError::Secret {
+                        key: "ptz.onvif.password_file",
+                        message: format!("{} is empty", path.display()),
+                    });
+                }
+                Ok(Some(Secret(p)))
+            }
+        }
+    }
+}
+
+/// The omni camera: where its frames come from and its geometry overrides.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OmniSiteConfig {
+    pub source: SourceSettings,
+    /// Frame size of a file or camera source; `None`: the scenario's omni size.
+    pub size: Option<(usize, usize)>,
+    pub center: Option<Point2>,
+    pub road_normal_deg: Option<f64>,
+    pub region_half_deg: Option<f64>,
 }
 
 /// MJPEG stream settings.
@@ -159,6 +357,7 @@ pub struct Config {
     pub site: SiteConfig,
     pub ptz: PtzConfig,
     pub stream: StreamConfig,
+    pub omni: OmniSiteConfig,
 }
 
 /// Files the service uses when neither the config nor the command line names them.
@@ -239,13 +438,123 @@ impl Config {
         if !(64..=8192).contains(&ptz_max_width) {
             return Err(invalid("stream.ptz_max_width", format!("{ptz_max_width} must be in [64, 8192]")));
         }
+        let driver = match p.driver.unwrap_or_default() {
+            PtzDriverKind::Sim => PtzDriverConfig::Sim,
+            PtzDriverKind::Onvif => PtzDriverConfig::Onvif(onvif(p.onvif.unwrap_or_default())?),
+        };
+        if let Some(z) = &p.zoom_law {
+            z.validate().map_err(|e| invalid("ptz.zoom_law", e.to_string()))?;
+        }
         Ok(Config {
             server: ServerConfig { bind, token, max_body_bytes },
             site,
-            ptz: PtzConfig { scheduler, zoom_follow: p.zoom_follow.unwrap_or(true), point_zoom, manual_hold_s },
+            ptz: PtzConfig {
+                scheduler,
+                zoom_follow: p.zoom_follow.unwrap_or(true),
+                point_zoom,
+                manual_hold_s,
+                driver,
+                zoom_law: p.zoom_law,
+            },
             stream: StreamConfig { jpeg_quality, ptz_max_width },
+            omni: omni(raw.omni)?,
         })
     }
+}
+
+fn positive(key: &'static str, v: f64) -> Result<f64, ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(key, format!("{v} must be a positive number")))
+    }
+}
+
+fn omni(o: RawOmni) -> Result<OmniSiteConfig, ConfigError> {
+    let spec = match &o.source {
+        Some(text) => SourceSpec::parse(text).map_err(|m| invalid("omni.source", m))?,
+        None => SourceSpec::Sim,
+    };
+    let d = Backoff::default();
+    let backoff = Backoff {
+        initial_s: o.reconnect.initial_s.unwrap_or(d.initial_s),
+        max_s: o.reconnect.max_s.unwrap_or(d.max_s.max(o.reconnect.initial_s.unwrap_or(0.0))),
+        factor: o.reconnect.factor.unwrap_or(d.factor),
+    };
+    if let Some(m) = backoff.problem() {
+        return Err(invalid("omni.reconnect", m));
+    }
+    let stall_timeout_s = positive("omni.stall_timeout_s", o.stall_timeout_s.unwrap_or(5.0))?;
+    let size = match (o.width, o.height) {
+        (None, None) => None,
+        (Some(w), Some(h)) if (16..=8192).contains(&w) && (16..=8192).contains(&h) => Some((w, h)),
+        (Some(_), Some(_)) => return Err(invalid("omni.width", "width and height must be in [16, 8192]")),
+        _ => return Err(invalid("omni.width", "give both omni.width and omni.height, or neither")),
+    };
+    if size.is_some() && spec == SourceSpec::Sim {
+        return Err(invalid("omni.width", "the simulated omni camera has the scenario's size; omni.width/height are for file and camera sources"));
+    }
+    let center = match (o.center_x, o.center_y) {
+        (None, None) => None,
+        (Some(x), Some(y)) if x.is_finite() && y.is_finite() => Some(Point2::new(x, y)),
+        (Some(_), Some(_)) => return Err(invalid("omni.center_x", "must be finite numbers")),
+        _ => return Err(invalid("omni.center_x", "give both omni.center_x and omni.center_y, or neither")),
+    };
+    if let Some(r) = o.road_normal_deg.filter(|r| !r.is_finite()) {
+        return Err(invalid("omni.road_normal_deg", format!("{r} must be finite")));
+    }
+    if let Some(r) = o.region_half_deg.filter(|r| !(r.is_finite() && *r > 0.0 && *r <= 180.0)) {
+        return Err(invalid("omni.region_half_deg", format!("{r} must be in (0, 180]")));
+    }
+    Ok(OmniSiteConfig {
+        source: SourceSettings {
+            spec,
+            looping: o.looping.unwrap_or(true),
+            stall_timeout_s,
+            backoff,
+            fit: o.resize.unwrap_or_default(),
+        },
+        size,
+        center,
+        road_normal_deg: o.road_normal_deg,
+        region_half_deg: o.region_half_deg,
+    })
+}
+
+fn onvif(o: RawOnvif) -> Result<OnvifConfig, ConfigError> {
+    let url = o.url.ok_or_else(|| invalid("ptz.onvif.url", "is required with ptz.driver = \"onvif\""))?;
+    let Some((scheme, rest)) = url.split_once("://") else {
+        return Err(invalid("ptz.onvif.url", format!("{url:?} is not an http(s) URL")));
+    };
+    if !(scheme == "http" || scheme == "https") || rest.is_empty() {
+        return Err(invalid("ptz.onvif.url", format!("{:?} is not an http(s) URL", crate::source::redact_url(&url))));
+    }
+    if rest.split('/').next().is_some_and(|a| a.contains('@')) {
+        return Err(invalid("ptz.onvif.url", "must not hold credentials: use ptz.onvif.user and password_env or password_file"));
+    }
+    let password = match (o.password_env, o.password_file) {
+        (Some(_), Some(_)) => return Err(invalid("ptz.onvif.password_env", "give password_env or password_file, not both")),
+        (Some(v), None) if v.is_empty() => return Err(invalid("ptz.onvif.password_env", "is empty")),
+        (Some(v), None) => PasswordSource::Env(v),
+        (None, Some(p)) => PasswordSource::File(p),
+        (None, None) => PasswordSource::None,
+    };
+    if password != PasswordSource::None && o.user.is_none() {
+        return Err(invalid("ptz.onvif.user", "a password needs a user"));
+    }
+    let timeout_s = positive("ptz.onvif.timeout_s", o.timeout_s.unwrap_or(3.0))?;
+    let c = o.calibration.ok_or_else(|| invalid("ptz.onvif.calibration", "is required: the camera's pan/tilt range in degrees and zoom_max"))?;
+    let ok = |v: f64| v.is_finite();
+    if !(ok(c.pan_min_deg) && ok(c.pan_max_deg) && c.pan_min_deg < c.pan_max_deg) {
+        return Err(invalid("ptz.onvif.calibration.pan_min_deg", "pan_min_deg < pan_max_deg, both finite"));
+    }
+    if !(ok(c.tilt_min_deg) && ok(c.tilt_max_deg) && c.tilt_min_deg < c.tilt_max_deg) {
+        return Err(invalid("ptz.onvif.calibration.tilt_min_deg", "tilt_min_deg < tilt_max_deg, both finite"));
+    }
+    if !(ok(c.zoom_max) && c.zoom_max >= 1.0) {
+        return Err(invalid("ptz.onvif.calibration.zoom_max", format!("{} must be ≥ 1", c.zoom_max)));
+    }
+    Ok(OnvifConfig { url, user: o.user, password, timeout_s, calibration: c })
 }
 
 #[cfg(test)]
@@ -285,5 +594,67 @@ mod tests {
         let raw = RawConfig::from_toml_str("[server]\nbind = \"0.0.0.0:8080\"", "<t>").unwrap();
         let c = Config::from_raw(raw, Some("0123456789abcdef-env".into())).unwrap();
         assert_eq!(c.server.token.as_deref(), Some("0123456789abcdef-env"));
+    }
+
+    #[test]
+    fn omni_source_forms_and_errors() {
+        let c = parse("").unwrap();
+        assert_eq!(c.omni.source.spec, SourceSpec::Sim);
+        let c = parse("[omni]\nsource = \"file:clips/a.avi\"\nloop = false\nresize = \"stretch\"\n[omni.reconnect]\ninitial_s = 0.2\nmax_s = 2.0").unwrap();
+        assert_eq!(c.omni.source.spec, SourceSpec::File("clips/a.avi".into()));
+        assert!(!c.omni.source.looping);
+        assert_eq!(c.omni.source.fit, FrameFit::Stretch);
+        assert_eq!(c.omni.source.backoff, Backoff { initial_s: 0.2, max_s: 2.0, factor: 2.0 });
+        let c = parse("[omni]\nsource = \"rtsp://cam/s\"\nwidth = 640\nheight = 480\nregion_half_deg = 45").unwrap();
+        assert_eq!(c.omni.size, Some((640, 480)));
+        assert_eq!(c.omni.region_half_deg, Some(45.0));
+        for (text, key) in [
+            ("[omni]\nsource = \"ftp://x\"", "omni.source"),
+            ("[omni]\nstall_timeout_s = 0", "omni.stall_timeout_s"),
+            ("[omni]\nresize = \"crop\"", "omni.resize"),
+            ("[omni.reconnect]\nfactor = 0.5", "omni.reconnect"),
+            ("[omni]\nwidth = 640", "omni.width"),
+            ("[omni]\nwidth = 640\nheight = 480", "omni.width"),
+            ("[omni]\nregion_half_deg = 0", "omni.region_half_deg"),
+            ("[omni]\nlooping = true", "omni.looping"),
+        ] {
+            let e = parse(text).unwrap_err().to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
+    }
+
+    const ONVIF: &str = "[ptz]\ndriver = \"onvif\"\n[ptz.onvif]\nurl = \"http://10.0.0.7/onvif/device_service\"\nuser = \"admin\"\npassword_env = \"CAM_PW\"\n[ptz.onvif.calibration]\npan_min_deg = -180\npan_max_deg = 180\ntilt_min_deg = -90\ntilt_max_deg = 0\nzoom_max = 20\n";
+
+    #[test]
+    fn onvif_driver_config_and_password_never_shown() {
+        let c = parse(ONVIF).unwrap();
+        let PtzDriverConfig::Onvif(o) = &c.ptz.driver else { panic!("{:?}", c.ptz.driver) };
+        assert_eq!(o.calibration.zoom_max, 20.0);
+        assert_eq!(o.password, PasswordSource::Env("CAM_PW".into()));
+        let pw = o.password(|v| (v == "CAM_PW").then(|| "s3cret-pw".to_string())).unwrap().unwrap();
+        assert_eq!(pw.expose(), "s3cret-pw");
+        assert!(!format!("{pw:?} {o:?} {c:?}").contains("s3cret-pw"));
+        let e = o.password(|_| None).unwrap_err().to_string();
+        assert!(e.contains("ptz.onvif.password_env") && e.contains("CAM_PW"), "{e}");
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("pw");
+        std::fs::write(&f, "from-file\n").unwrap();
+        let text = ONVIF.replace("password_env = \"CAM_PW\"", &format!("password_file = {:?}", f.to_str().unwrap()));
+        let c = parse(&text).unwrap();
+        let PtzDriverConfig::Onvif(o) = &c.ptz.driver else { panic!() };
+        assert_eq!(o.password(|_| None).unwrap().unwrap().expose(), "from-file");
+        for (from, to, key) in [
+            ("url = \"http://10.0.0.7/onvif/device_service\"\n", "", "ptz.onvif.url"),
+            ("http://10.0.0.7", "http://admin:pw@10.0.0.7", "ptz.onvif.url"),
+            ("user = \"admin\"\n", "", "ptz.onvif.user"),
+            ("zoom_max = 20", "zoom_max = 0.5", "ptz.onvif.calibration.zoom_max"),
+            ("pan_max_deg = 180", "pan_max_deg = -200", "ptz.onvif.calibration.pan_min_deg"),
+            ("zoom_max = 20", "zoom_max = 20\nzoom_min = 1", "ptz.onvif.calibration.zoom_min"),
+            ("password_env", "password", "ptz.onvif.password"),
+        ] {
+            let e = parse(&ONVIF.replace(from, to)).unwrap_err().to_string();
+            assert!(e.contains(key), "{from} -> {to}: {e}");
+            assert!(!e.contains("admin:pw"), "{e}");
+        }
     }
 }

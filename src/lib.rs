@@ -34,5 +34,6 @@ pub mod omni;
 pub mod settings;
 pub mod ptz;
 pub mod sim;
+pub mod source;
 pub mod track;
 pub mod video;

@@ -1,4 +1,5 @@
-//! `hybridcam serve`: the live service on the simulated site with its dashboard.
+//! `hybridcam serve`: the live service with its dashboard, on the simulated site or on the omni
+//! source the config (or `--omni-source`) names.
 
 use anyhow::Context;
 use clap::Args;
@@ -32,6 +33,10 @@ pub struct ServeArgs {
     /// Overrides the scenario's seed.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Omni camera source, overriding the config's `omni.source`: a video file, a camera URL
+    /// (rtsp://, http://, …) or "sim".
+    #[arg(long, value_name = "FILE|URL")]
+    pub omni_source: Option<String>,
 }
 
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
@@ -51,6 +56,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     }
     if args.lut.is_some() {
         raw.site.lut = args.lut.clone();
+    }
+    if args.omni_source.is_some() {
+        raw.omni.source = args.omni_source.clone();
     }
     let cfg = Config::from_raw(raw, std::env::var(TOKEN_ENV).ok())?;
     let scenario = Scenario::load(&cfg.site.scenario, args.seed, &[])

@@ -74,6 +74,8 @@ pub struct OmniSnapshot {
     pub geometry: Option<OmniGeometry>,
     pub tracks: Vec<TrackView>,
     pub health: LoopHealth,
+    /// The omni camera's link (source, up / down / reconnecting, counters).
+    pub camera: crate::source::CameraHealth,
 }
 
 /// One classified object.

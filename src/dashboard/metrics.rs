@@ -3,6 +3,7 @@
 
 use super::hub::{Camera, Hub, LoopHealth};
 use crate::class::ObjectClass;
+use crate::source::CameraState;
 use std::fmt::Write;
 use std::sync::atomic::Ordering;
 
@@ -53,8 +54,20 @@ pub fn render(hub: &Hub) -> String {
     let _ = writeln!(out, "hybridcam_ptz_skipped_jobs_total {}", ptz.skipped_total);
     family(&mut out, "ptz_driver_up", "gauge", "1 while the last PTZ driver call succeeded.");
     let _ = writeln!(out, "hybridcam_ptz_driver_up {}", u8::from(ptz.driver.ok));
+    let cam = &omni.camera;
+    family(&mut out, "camera_up", "gauge", "1 while the camera delivers frames.");
+    let _ = writeln!(out, "hybridcam_camera_up{{camera=\"omni\"}} {}", u8::from(cam.state.is_up()));
+    family(&mut out, "camera_state", "gauge", "The camera's link state (1 for the current one).");
+    for name in CameraState::NAMES {
+        let _ = writeln!(out, "hybridcam_camera_state{{camera=\"omni\",state=\"{name}\"}} {}", u8::from(cam.state.name() == name));
+    }
+    family(&mut out, "camera_reconnects_total", "counter", "Times the camera came back after a drop.");
+    let _ = writeln!(out, "hybridcam_camera_reconnects_total{{camera=\"omni\"}} {}", cam.reconnects);
+    family(&mut out, "camera_loops_total", "counter", "Times a looping video file started again.");
+    let _ = writeln!(out, "hybridcam_camera_loops_total{{camera=\"omni\"}} {}", cam.loops);
     family(&mut out, "errors_total", "counter", "Errors by source.");
     let _ = writeln!(out, "hybridcam_errors_total{{source=\"omni\"}} {}", omni.health.errors);
+    let _ = writeln!(out, "hybridcam_errors_total{{source=\"omni_camera\"}} {}", cam.errors);
     let _ = writeln!(out, "hybridcam_errors_total{{source=\"ptz_driver\"}} {}", ptz.driver.errors);
     let _ = writeln!(out, "hybridcam_errors_total{{source=\"http_5xx\"}} {}", m.http_server_errors.load(Ordering::Relaxed));
     family(&mut out, "http_requests_total", "counter", "HTTP requests received.");
