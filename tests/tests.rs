@@ -9,3 +9,4 @@ mod cli;
 mod service;
 mod browser;
 mod ptz_side;
+mod sources;

@@ -314,8 +314,37 @@ function healthBlock(h, extra) {
     stages.map(([k, v]) => `<div class="metric"><span>${k}</span><span class="bar"><i style="width:${(100 * v) / max}%"></i></span><span class="mono">${fmt(v, 2)} ms</span></div>`).join("");
 }
 
+// The omni camera's link: "up", or "camera down" with the reason / reconnect attempt.
+function cameraText(c) {
+  switch (c.state) {
+    case "up": return "up";
+    case "connecting": return `connecting (attempt ${c.attempt})`;
+    case "down": return `camera down: ${c.reason}`;
+    case "reconnecting": return `camera down: ${c.reason} — reconnect attempt ${c.attempt + 1} in ${fmt(c.retry_in_s)} s`;
+    case "ended": return `ended: ${c.reason}`;
+    default: return c.state;
+  }
+}
+
+function esc(t) {
+  return String(t).replace(/[&<>"]/g, (ch) => ({ "&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;" })[ch]);
+}
+
+function renderCamera(cam) {
+  const pill = $("top-camera");
+  pill.hidden = cam.state === "up";
+  pill.dataset.state = "lost";
+  pill.textContent = cam.state === "ended" ? "omni source ended" : cam.state === "connecting" ? "camera connecting" : "camera down";
+  pill.title = cameraText(cam);
+}
+
 function renderHealth() {
-  if (state.omni) $("health-omni").innerHTML = healthBlock(state.omni.health, "");
+  const cam = state.omni && state.omni.camera;
+  if (cam) renderCamera(cam);
+  if (state.omni) $("health-omni").innerHTML = healthBlock(state.omni.health, cam ?
+    `<div class="metric"><span>camera</span><span class="mono ${cam.state === "up" ? "okmark" : "badmark"}">${esc(cameraText(cam))}</span></div>` +
+    `<div class="metric"><span>source</span><span class="mono">${esc(cam.source)}</span></div>` +
+    `<div class="metric"><span>reconnects / errors</span><span class="mono">${cam.reconnects} / ${cam.errors}</span></div>` : "");
   if (state.ptz) {
     const d = state.ptz.driver;
     $("health-ptz").innerHTML = healthBlock(state.ptz.health,

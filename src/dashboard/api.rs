@@ -29,6 +29,7 @@ pub async fn status(State(hub): State<Hub>) -> Json<Value> {
             "tracks": omni.tracks.len(),
             "geometry": omni.geometry,
             "health": omni.health,
+            "camera": omni.camera,
         },
         "ptz": ptz.as_ref(),
         "counts": journal.counts,
