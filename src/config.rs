@@ -657,4 +657,16 @@ mod tests {
             assert!(!e.contains("admin:pw"), "{e}");
         }
     }
+
+    /// The commented example in the repository root stays a valid config (with a token from the
+    /// environment, as its non-loopback bind needs).
+    #[test]
+    fn the_shipped_example_is_valid() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("site.example.toml");
+        let c = Config::from_raw(RawConfig::load(&path, &[]).unwrap(), Some("0123456789abcdef-example".into())).unwrap();
+        assert!(matches!(c.omni.source.spec, SourceSpec::Url(_)));
+        assert_eq!(c.omni.size, Some((528, 480)));
+        let PtzDriverConfig::Onvif(o) = &c.ptz.driver else { panic!("{:?}", c.ptz.driver) };
+        assert_eq!(o.password, PasswordSource::Env("HYBRIDCAM_PTZ_PASSWORD".into()));
+    }
 }

@@ -378,3 +378,33 @@ fn service_shows_a_dropped_camera_and_recovers() {
     app.request_stop();
     app.join().unwrap();
 }
+
+/// `serve` refuses an omni source or PTZ driver it cannot use, naming the key or the file, before
+/// it serves anything.
+#[test]
+fn serve_rejects_bad_sources_and_an_unbuilt_driver() {
+    let dir = tempfile::tempdir().unwrap();
+    let serve = |extra: &[&str]| {
+        let mut args = vec!["serve", "--bind", "127.0.0.1:0"];
+        args.extend_from_slice(extra);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_hybridcam")).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        err
+    };
+    let missing = dir.path().join("nope.avi");
+    let e = serve(&["--omni-source", missing.to_str().unwrap()]);
+    assert!(e.contains("nope.avi") && e.contains("no such file"), "{e}");
+    let e = serve(&["--omni-source", "ftp://cam/x"]);
+    assert!(e.contains("omni.source") && e.contains("ftp"), "{e}");
+    let cfg = dir.path().join("site.toml");
+    std::fs::write(
+        &cfg,
+        "[ptz]\ndriver = \"onvif\"\n[ptz.onvif]\nurl = \"http://127.0.0.1:9/onvif/device_service\"\n\
+         [ptz.onvif.calibration]\npan_min_deg = -170\npan_max_deg = 170\ntilt_min_deg = -90\ntilt_max_deg = 10\nzoom_max = 12\n",
+    )
+    .unwrap();
+    let e = serve(&["--config", cfg.to_str().unwrap()]);
+    assert!(e.contains("onvif") && e.contains("not built"), "{e}");
+}
