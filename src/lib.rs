@@ -35,5 +35,6 @@ pub mod settings;
 pub mod ptz;
 pub mod record;
 pub mod sim;
+pub mod source;
 pub mod track;
 pub mod video;

@@ -10,3 +10,4 @@ mod cli;
 mod service;
 mod browser;
 mod ptz_side;
+mod sources;
