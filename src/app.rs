@@ -48,7 +48,10 @@ use crate::sim::camera::{FisheyeCamera, PtzRig};
 use crate::sim::scenario::Scenario;
 use crate::sim::{SimError, Simulator};
 use crate::record::{ClipEncoder, Recorder, RecorderMode, RecorderReport};
-use crate::source::{self, FrameSource, Next, SimSource, SourceError, SourceSpec};
+use crate::source::{self, FrameSource, Next, SimSource, SourceError, SourceSettings, SourceSpec};
+use crate::driver::onvif::{OnvifDriver, OnvifOptions};
+use crate::driver::reconnect::{Connect, Reconnecting, RetryPolicy};
+use crate::driver::wsse::Credentials;
 use crate::track::tracker::TrackState;
 use axum::body::Bytes;
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -176,9 +179,6 @@ impl App {
 
         let omni_sim = Simulator::new(site.scenario.clone())?;
         let ptz_sim = Simulator::new(site.scenario)?;
-        if let PtzDriverConfig::Onvif(o) = &cfg.ptz.driver {
-            make_ptz_driver(o)?;
-        }
         let o = &cfg.omni;
         let (omni_w, omni_h) = o.size.unwrap_or((omni_sim.scenario().omni.width as usize, omni_sim.scenario().omni.height as usize));
         let mut omni_cfg = match o.size {
@@ -192,19 +192,41 @@ impl App {
         OmniPipeline::new(omni_cfg, &site.model)?;
         let scheduler = Scheduler::new(cfg.ptz.scheduler)?;
         let clock = SimClock::new(0.0);
-        let driver = SimPtzDriver::builder(clock.clone())
+        // The simulated PTZ renders its view from the driver's mechanics; a real one has a stream.
+        let sim_driver = SimPtzDriver::builder(clock.clone())
             .dynamics(ptz_sim.scenario().ptz_dynamics())
             .home(ptz_sim.ptz_home())
             .build()?;
-        let mech = driver.mechanics_handle();
+        let (driver, camera): (Box<dyn PtzDriver>, PtzCameraSpec) = match (&cfg.ptz.driver, &cfg.ptz.source) {
+            (PtzDriverConfig::Onvif(o), Some(src)) => {
+                if site.lut.is_none() {
+                    return Err(AppError::PtzDriver("a real PTZ needs site.lut (the omni pixel → pan/tilt table of this site)".into()));
+                }
+                (make_ptz_driver(o)?, PtzCameraSpec::Live(src.clone()))
+            }
+            (PtzDriverConfig::Onvif(_), None) => return Err(AppError::PtzDriver("ptz.driver = \"onvif\" needs ptz.source".into())),
+            (PtzDriverConfig::Sim, _) => {
+                let mech = sim_driver.mechanics_handle();
+                (Box::new(sim_driver), PtzCameraSpec::Sim(mech))
+            }
+        };
         let loop_cfg = PtzLoopConfig {
             scheduler: cfg.ptz.scheduler,
             fps: ptz_sim.fps(),
             follow_zoom: cfg.ptz.zoom_follow,
-            hfov_1x_deg: ptz_sim.ptz_rig().hfov_deg,
+            hfov_1x_deg: cfg.ptz.hfov_deg.unwrap_or(ptz_sim.ptz_rig().hfov_deg),
             zoom_max: driver.limits().zoom_max,
-            home: ptz_sim.ptz_home(),
+            home: cfg.ptz.home.unwrap_or(ptz_sim.ptz_home()),
             ..Default::default()
+        };
+        // Open the real PTZ's stream now, so a bad source fails start-up with its name.
+        let ptz_fps = ptz_sim.fps();
+        let (pw, ph) = cfg.ptz.frame_size;
+        let camera = match camera {
+            PtzCameraSpec::Sim(mech) => PtzCamera::Sim(SimPtzCamera { sim: ptz_sim, mech, buf: BgrImage::new(0, 0) }),
+            PtzCameraSpec::Live(src) => {
+                PtzCamera::Live { source: source::open(&src, pw, ph)?, buf: BgrImage::new(pw, ph), fps: ptz_fps, errors: 0 }
+            }
         };
         let (mut lut, ptz_models) = (site.lut, site.ptz_models);
         match (lut.as_mut(), cfg.ptz.zoom_law) {
@@ -223,7 +245,7 @@ impl App {
         let (answers_tx, answers_rx) = std_mpsc::sync_channel::<PtzAnswerMsg>(ANSWER_QUEUE);
         let mode = if matches!(pacing, Pacing::Lockstep { .. }) { RecorderMode::Lossless } else { RecorderMode::Live };
         // No recordings folder is no reason to stop watching the road: warn and carry on.
-        let recorder = Recorder::start(&cfg.site.recordings, ptz_sim.fps(), MAX_CLIP_S, mode, clip_encoder())
+        let recorder = Recorder::start(&cfg.site.recordings, ptz_fps, MAX_CLIP_S, mode, clip_encoder())
             .map_err(|e| tracing::warn!("{e}: clips of followed targets are not recorded"))
             .ok();
 
@@ -280,15 +302,16 @@ impl App {
                 (Some(l), Some(m)) => Some(PtzPipeline::new(loop_cfg, l, m)?),
                 _ => None,
             };
-            let aim = match &lut {
-                Some(lut) => Aim::Lut(lut),
-                None => Aim::SimGeometry { omni: ptz_sim.omni_camera().clone(), rig: ptz_sim.ptz_rig().clone() },
+            let aim = match (&lut, &camera) {
+                (Some(lut), _) => Aim::Lut(lut),
+                (None, PtzCamera::Sim(c)) => Aim::SimGeometry { omni: c.sim.omni_camera().clone(), rig: c.sim.ptz_rig().clone() },
+                (None, PtzCamera::Live { .. }) => unreachable!("checked at start-up: a real PTZ has a LUT"),
             };
             let actor = PtzActor {
                 lockstep: matches!(pacing, Pacing::Lockstep { .. }),
-                driver: Box::new(driver),
+                driver,
                 clock,
-                camera: SimPtzCamera { sim: ptz_sim, mech, buf: BgrImage::new(0, 0) },
+                camera,
                 ptz_loop,
                 scheduler,
                 zoom_law: aim.zoom_law(),
@@ -494,14 +517,28 @@ fn truth_match(bbox: &Rect, objects: &[crate::sim::truth::ObjectTruth]) -> Optio
         .map(|(_, c)| c)
 }
 
-/// The PTZ driver a real site configures. MERGE POINT (issue 6): the ONVIF driver goes here;
-/// until then a config with `ptz.driver = "onvif"` fails at start-up, before any thread starts.
-/// The simulated driver is built in [`App::start`] (it shares its mechanics with the PTZ renderer).
-fn make_ptz_driver(cfg: &OnvifConfig) -> Result<Box<dyn PtzDriver + Send>, AppError> {
-    Err(AppError::PtzDriver(format!(
-        "ptz.driver = \"onvif\" ({}): the ONVIF driver is not built into this build; use ptz.driver = \"sim\"",
-        crate::source::redact_url(&cfg.url)
-    )))
+/// The ONVIF PTZ of a real site, behind [`Reconnecting`]: the service starts (and keeps running)
+/// while the camera is unreachable and picks it up when it answers. The password is read here,
+/// once, from where the config says it is.
+fn make_ptz_driver(cfg: &OnvifConfig) -> Result<Box<dyn PtzDriver>, AppError> {
+    let password = cfg.password(|v| std::env::var(v).ok()).map_err(|e| AppError::PtzDriver(e.to_string()))?;
+    let credentials = match (&cfg.user, password) {
+        (Some(u), Some(p)) => Some(Credentials::new(u.clone(), p.expose())),
+        (Some(u), None) => Some(Credentials::new(u.clone(), "")),
+        (None, _) => None,
+    };
+    let options = OnvifOptions { timeout: Duration::from_secs_f64(cfg.timeout_s), ..OnvifOptions::default() };
+    let clock: Arc<dyn crate::clock::Clock> = Arc::new(crate::clock::SystemClock::new());
+    let (url, calibration) = (cfg.url.clone(), cfg.calibration.clone());
+    let limits = calibration.limits();
+    let connect_clock = Arc::clone(&clock);
+    let connect: Connect = Box::new(move || {
+        let d = OnvifDriver::connect(&url, credentials.clone(), calibration.clone(), options.clone(), Arc::clone(&connect_clock))?;
+        tracing::info!("PTZ connected: {}", d.name());
+        Ok(Box::new(d) as Box<dyn PtzDriver>)
+    });
+    let name = format!("onvif {}", crate::source::redact_url(&cfg.url));
+    Ok(Box::new(Reconnecting::new(name, limits, clock, RetryPolicy::default(), connect)))
 }
 
 /// How long the omni loop waits before asking a source that has ended (or failed) again.
@@ -779,6 +816,54 @@ impl SimPtzCamera {
     }
 }
 
+/// How the PTZ's view is obtained, decided at start-up.
+enum PtzCameraSpec {
+    Sim(Arc<Mutex<PtzMechanics>>),
+    Live(SourceSettings),
+}
+
+/// The PTZ camera's view.
+enum PtzCamera {
+    Sim(SimPtzCamera),
+    /// A real PTZ's video: at each omni frame its newest frame (the last one kept while the stream
+    /// has nothing new or is down; the source reconnects by itself).
+    Live { source: Box<dyn FrameSource>, buf: BgrImage, fps: f64, errors: u64 },
+}
+
+impl PtzCamera {
+    /// The PTZ frame of omni frame `frame`.
+    fn render(&mut self, frame: u64) -> &BgrImage {
+        match self {
+            PtzCamera::Sim(c) => c.render(frame),
+            PtzCamera::Live { source, buf, errors, .. } => {
+                if let Err(e) = source.next_frame(frame, buf) {
+                    *errors += 1;
+                    // One line per hundred failures: a camera that is down says so without flooding the log.
+                    if *errors % 100 == 1 {
+                        tracing::warn!("PTZ camera {}: {e}", source.describe());
+                    }
+                }
+                buf
+            }
+        }
+    }
+
+    /// The frame last rendered.
+    fn frame(&self) -> &BgrImage {
+        match self {
+            PtzCamera::Sim(c) => &c.buf,
+            PtzCamera::Live { buf, .. } => buf,
+        }
+    }
+
+    fn fps(&self) -> f64 {
+        match self {
+            PtzCamera::Sim(c) => c.sim.fps(),
+            PtzCamera::Live { fps, .. } => *fps,
+        }
+    }
+}
+
 /// The PTZ actor: the one owner of the driver.
 struct PtzActor<'m> {
     /// Lockstep pacing: every omni frame gets its PTZ frame (no catching up by skipping), so a
@@ -787,7 +872,7 @@ struct PtzActor<'m> {
     driver: Box<dyn PtzDriver>,
     /// The driver's clock: simulated time of the PTZ frame being handled.
     clock: SimClock,
-    camera: SimPtzCamera,
+    camera: PtzCamera,
     /// The PTZ loop; `None`: placeholder steering with `scheduler`.
     ptz_loop: Option<PtzPipeline<'m>>,
     scheduler: Scheduler,
@@ -886,7 +971,7 @@ impl PtzActor<'_> {
             }
             _ => None,
         };
-        rec.frame(self.t_s, following, &self.camera.buf);
+        rec.frame(self.t_s, following, self.camera.frame());
     }
 
     fn set_time(&mut self, t_s: f64) {
@@ -956,7 +1041,7 @@ impl PtzActor<'_> {
         self.manual = None;
         let Some(pl) = self.ptz_loop.as_mut() else { return };
         let target_before = pl.state().target;
-        let result = pl.process(self.t_s, &m.omni, &self.camera.buf, status, self.driver.as_mut());
+        let result = pl.process(self.t_s, &m.omni, self.camera.frame(), status, self.driver.as_mut());
         let (events, classified) = match result {
             Ok(out) => (out.events.clone(), out.classified),
             Err(e) => {
@@ -1062,7 +1147,7 @@ impl PtzActor<'_> {
                 if !(fresh || (!classify && settled)) {
                     return;
                 }
-                let ahead = if classify { 0.5 * self.camera.sim.fps() } else { 0.0 };
+                let ahead = if classify { 0.5 * self.camera.fps() } else { 0.0 };
                 let p = Point2::new(t.centroid.x + ahead * t.velocity.x, t.centroid.y + ahead * t.velocity.y);
                 let Some((pan, tilt)) = self.aim.pan_tilt(p).or_else(|| self.aim.pan_tilt(t.centroid)) else { return };
                 let area = t.bbox.area();
@@ -1176,7 +1261,7 @@ impl PtzActor<'_> {
         };
         let cfg = self.sched().config();
         let moving = self.status.is_some_and(|s| s.moving);
-        let buf = &self.camera.buf;
+        let buf = self.camera.frame();
         let blob = self.ptz_loop.as_ref().and_then(|pl| pl.state().last_blob).filter(|_| !moving && job != Job::Idle);
         let snap = PtzSnapshot {
             frame: self.frame,
@@ -1200,6 +1285,10 @@ impl PtzActor<'_> {
             ptz_class: self.ptz_class.filter(|(id, _)| job.track_id() == Some(*id)).map(|(_, c)| c),
             ptz_loop: self.ptz_loop.is_some(),
             health: self.health.health.clone(),
+            camera: match &self.camera {
+                PtzCamera::Sim(_) => None,
+                PtzCamera::Live { source, .. } => Some(source.health()),
+            },
         };
         self.snapshot.send_replace(Arc::new(snap.clone()));
         snap

@@ -44,6 +44,7 @@
 //! The full commented example is `site.example.toml` in the repository root.
 
 use crate::class::ObjectClass;
+use crate::driver::PtzPose;
 use crate::geom::Point2;
 use crate::mapping::zoom::ZoomLaw;
 use crate::ptz::scheduler::{SchedulePolicy, SchedulerConfig};
@@ -119,6 +120,15 @@ pub struct RawPtz {
     pub manual_hold_s: Option<f64>,
     pub driver: Option<PtzDriverKind>,
     pub onvif: Option<RawOnvif>,
+    /// The PTZ camera's video (a stream URL or a file); required with `driver = "onvif"`.
+    pub source: Option<String>,
+    /// PTZ frame size the loop works at (frames of another size are fitted to it).
+    pub width: Option<usize>,
+    pub height: Option<usize>,
+    /// Horizontal field of view at 1x, degrees (follow re-aims by fractions of it).
+    pub hfov_deg: Option<f64>,
+    /// The pose the loop sends the PTZ to when idle: [pan_deg, tilt_deg, zoom].
+    pub home: Option<[f64; 3]>,
     /// Overrides the LUT file's zoom law.
     pub zoom_law: Option<ZoomLaw>,
 }
@@ -147,20 +157,8 @@ pub struct RawOnvif {
 }
 
 /// `[ptz.onvif.calibration]`: the camera's generic spaces (pan/tilt −1..1, zoom 0..1) in
-/// hybridcam's degrees and zoom factor. A placeholder of the ONVIF driver's own calibration type
-/// (same field names), swapped in when the driver is merged.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OnvifCalibration {
-    /// Pan at generic −1 and +1 (degrees).
-    pub pan_min_deg: f64,
-    pub pan_max_deg: f64,
-    /// Tilt at generic −1 and +1 (degrees).
-    pub tilt_min_deg: f64,
-    pub tilt_max_deg: f64,
-    /// Zoom factor at generic zoom 1 (generic 0 is 1×).
-    pub zoom_max: f64,
-}
+/// hybridcam's degrees and zoom factor (the ONVIF driver's own type).
+pub use crate::driver::onvif::OnvifCalibration;
 
 /// `[omni]`: the omni camera's source and geometry.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -243,6 +241,14 @@ pub struct PtzConfig {
     pub driver: PtzDriverConfig,
     /// `None`: the LUT's zoom law (or the paper's).
     pub zoom_law: Option<ZoomLaw>,
+    /// A real PTZ's video; `None` on the simulated site (the simulator renders the PTZ view).
+    pub source: Option<SourceSettings>,
+    /// Frame size of a real PTZ's video.
+    pub frame_size: (usize, usize),
+    /// `None`: the simulated rig's.
+    pub hfov_deg: Option<f64>,
+    /// `None`: the simulated rig's home pose.
+    pub home: Option<PtzPose>,
 }
 
 /// Which PTZ driver the service runs.
@@ -445,6 +451,36 @@ impl Config {
         if let Some(z) = &p.zoom_law {
             z.validate().map_err(|e| invalid("ptz.zoom_law", e.to_string()))?;
         }
+        let omni_site = omni(raw.omni.clone())?;
+        let source = match (&driver, &p.source) {
+            (PtzDriverConfig::Sim, Some(_)) => {
+                return Err(invalid("ptz.source", "the simulated PTZ renders its own view; ptz.source is for ptz.driver = \"onvif\""));
+            }
+            (PtzDriverConfig::Onvif(_), None) => {
+                return Err(invalid("ptz.source", "is required with ptz.driver = \"onvif\": the PTZ camera's stream URL"));
+            }
+            (_, None) => None,
+            (_, Some(text)) => {
+                let spec = SourceSpec::parse(text).map_err(|m| invalid("ptz.source", m))?;
+                if spec == SourceSpec::Sim {
+                    return Err(invalid("ptz.source", "\"sim\" is not a camera; give the PTZ camera's stream URL"));
+                }
+                // The omni camera's reconnect and stall settings serve the PTZ camera too.
+                Some(SourceSettings { spec, looping: true, ..omni_site.source.clone() })
+            }
+        };
+        let frame_size = match (p.width, p.height) {
+            (None, None) => (1024, 768),
+            (Some(w), Some(h)) if (64..=8192).contains(&w) && (64..=8192).contains(&h) => (w, h),
+            (Some(_), Some(_)) => return Err(invalid("ptz.width", "width and height must be in [64, 8192]")),
+            _ => return Err(invalid("ptz.width", "give both ptz.width and ptz.height, or neither")),
+        };
+        if let Some(h) = p.hfov_deg.filter(|h| !(h.is_finite() && *h > 0.0 && *h < 180.0)) {
+            return Err(invalid("ptz.hfov_deg", format!("{h} must be in (0, 180)")));
+        }
+        if let Some(h) = p.home.filter(|h| !(h.iter().all(|v| v.is_finite()) && h[2] >= 1.0)) {
+            return Err(invalid("ptz.home", format!("{h:?} must be [pan_deg, tilt_deg, zoom ≥ 1], finite")));
+        }
         Ok(Config {
             server: ServerConfig { bind, token, max_body_bytes },
             site,
@@ -455,9 +491,13 @@ impl Config {
                 manual_hold_s,
                 driver,
                 zoom_law: p.zoom_law,
+                source,
+                frame_size,
+                hfov_deg: p.hfov_deg,
+                home: p.home.map(|[pan, tilt, zoom]| PtzPose::new(pan, tilt, zoom)),
             },
             stream: StreamConfig { jpeg_quality, ptz_max_width },
-            omni: omni(raw.omni)?,
+            omni: omni_site,
         })
     }
 }
@@ -544,16 +584,7 @@ fn onvif(o: RawOnvif) -> Result<OnvifConfig, ConfigError> {
     }
     let timeout_s = positive("ptz.onvif.timeout_s", o.timeout_s.unwrap_or(3.0))?;
     let c = o.calibration.ok_or_else(|| invalid("ptz.onvif.calibration", "is required: the camera's pan/tilt range in degrees and zoom_max"))?;
-    let ok = |v: f64| v.is_finite();
-    if !(ok(c.pan_min_deg) && ok(c.pan_max_deg) && c.pan_min_deg < c.pan_max_deg) {
-        return Err(invalid("ptz.onvif.calibration.pan_min_deg", "pan_min_deg < pan_max_deg, both finite"));
-    }
-    if !(ok(c.tilt_min_deg) && ok(c.tilt_max_deg) && c.tilt_min_deg < c.tilt_max_deg) {
-        return Err(invalid("ptz.onvif.calibration.tilt_min_deg", "tilt_min_deg < tilt_max_deg, both finite"));
-    }
-    if !(ok(c.zoom_max) && c.zoom_max >= 1.0) {
-        return Err(invalid("ptz.onvif.calibration.zoom_max", format!("{} must be ≥ 1", c.zoom_max)));
-    }
+    c.validate().map_err(|e| invalid("ptz.onvif.calibration", e.to_string()))?;
     Ok(OnvifConfig { url, user: o.user, password, timeout_s, calibration: c })
 }
 
@@ -623,11 +654,18 @@ mod tests {
         }
     }
 
-    const ONVIF: &str = "[ptz]\ndriver = \"onvif\"\n[ptz.onvif]\nurl = \"http://10.0.0.7/onvif/device_service\"\nuser = \"admin\"\npassword_env = \"CAM_PW\"\n[ptz.onvif.calibration]\npan_min_deg = -180\npan_max_deg = 180\ntilt_min_deg = -90\ntilt_max_deg = 0\nzoom_max = 20\n";
+    const ONVIF: &str = "[ptz]\ndriver = \"onvif\"\nsource = \"rtsp://10.0.0.7/stream1\"\n[ptz.onvif]\nurl = \"http://10.0.0.7/onvif/device_service\"\nuser = \"admin\"\npassword_env = \"CAM_PW\"\n[ptz.onvif.calibration]\npan_min_deg = -180\npan_max_deg = 180\ntilt_min_deg = -90\ntilt_max_deg = 0\nzoom_max = 20\n";
 
     #[test]
     fn onvif_driver_config_and_password_never_shown() {
+        let e = parse(&ONVIF.replace("source = \"rtsp://10.0.0.7/stream1\"\n", "")).unwrap_err().to_string();
+        assert!(e.contains("ptz.source"), "{e}");
+        let e = parse("[ptz]\nsource = \"rtsp://10.0.0.7/s\"").unwrap_err().to_string();
+        assert!(e.contains("ptz.source") && e.contains("simulated"), "{e}");
+        let e = parse(&ONVIF.replace("zoom_max = 20", "zoom_max = 0.5")).unwrap_err().to_string();
+        assert!(e.contains("ptz.onvif.calibration") && e.contains("zoom_max"), "{e}");
         let c = parse(ONVIF).unwrap();
+        assert_eq!(c.ptz.source.as_ref().map(|s| &s.spec), Some(&SourceSpec::Url("rtsp://10.0.0.7/stream1".into())));
         let PtzDriverConfig::Onvif(o) = &c.ptz.driver else { panic!("{:?}", c.ptz.driver) };
         assert_eq!(o.calibration.zoom_max, 20.0);
         assert_eq!(o.password, PasswordSource::Env("CAM_PW".into()));
@@ -647,8 +685,8 @@ mod tests {
             ("url = \"http://10.0.0.7/onvif/device_service\"\n", "", "ptz.onvif.url"),
             ("http://10.0.0.7", "http://admin:pw@10.0.0.7", "ptz.onvif.url"),
             ("user = \"admin\"\n", "", "ptz.onvif.user"),
-            ("zoom_max = 20", "zoom_max = 0.5", "ptz.onvif.calibration.zoom_max"),
-            ("pan_max_deg = 180", "pan_max_deg = -200", "ptz.onvif.calibration.pan_min_deg"),
+            ("zoom_max = 20", "zoom_max = 0.5", "ptz.onvif.calibration`: ONVIF calibration: zoom_max"),
+            ("pan_max_deg = 180", "pan_max_deg = -180", "ptz.onvif.calibration`"),
             ("zoom_max = 20", "zoom_max = 20\nzoom_min = 1", "ptz.onvif.calibration.zoom_min"),
             ("password_env", "password", "ptz.onvif.password"),
         ] {

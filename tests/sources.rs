@@ -214,21 +214,21 @@ fn service_keeps_running_after_the_file_ends() {
 
 // ---- an HTTP MJPEG camera ---------------------------------------------------------------------------
 
-const SERVE: u8 = 0;
+pub const SERVE: u8 = 0;
 /// Accept and close at once (a camera rebooting).
-const REFUSE: u8 = 1;
+pub const REFUSE: u8 = 1;
 /// Keep connections open but send nothing (a hung encoder).
 const STALL: u8 = 2;
 
 /// A camera serving `multipart/x-mixed-replace` JPEGs at ~25 fps on a free loopback port.
-struct MjpegCamera {
+pub struct MjpegCamera {
     addr: SocketAddr,
     mode: Arc<AtomicU8>,
     stop: Arc<AtomicBool>,
 }
 
 impl MjpegCamera {
-    fn start() -> Self {
+    pub fn start() -> Self {
         let listener = TcpListener::bind("127.0.0.1:0").unwrap();
         listener.set_nonblocking(true).unwrap();
         let addr = listener.local_addr().unwrap();
@@ -254,11 +254,11 @@ impl MjpegCamera {
         Self { addr, mode, stop }
     }
 
-    fn url(&self) -> String {
+    pub fn url(&self) -> String {
         format!("http://{}/video.mjpg", self.addr)
     }
 
-    fn set(&self, mode: u8) {
+    pub fn set(&self, mode: u8) {
         self.mode.store(mode, Ordering::Release);
     }
 }
@@ -382,7 +382,7 @@ fn service_shows_a_dropped_camera_and_recovers() {
 /// `serve` refuses an omni source or PTZ driver it cannot use, naming the key or the file, before
 /// it serves anything.
 #[test]
-fn serve_rejects_bad_sources_and_an_unbuilt_driver() {
+fn serve_rejects_bad_sources_and_an_onvif_ptz_without_its_stream() {
     let dir = tempfile::tempdir().unwrap();
     let serve = |extra: &[&str]| {
         let mut args = vec!["serve", "--bind", "127.0.0.1:0"];
@@ -406,5 +406,5 @@ fn serve_rejects_bad_sources_and_an_unbuilt_driver() {
     )
     .unwrap();
     let e = serve(&["--config", cfg.to_str().unwrap()]);
-    assert!(e.contains("onvif") && e.contains("not built"), "{e}");
+    assert!(e.contains("ptz.source") && e.contains("onvif"), "{e}");
 }

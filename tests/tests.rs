@@ -11,3 +11,4 @@ mod service;
 mod browser;
 mod ptz_side;
 mod sources;
+mod real_site;

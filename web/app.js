@@ -347,8 +347,11 @@ function renderHealth() {
     `<div class="metric"><span>reconnects / errors</span><span class="mono">${cam.reconnects} / ${cam.errors}</span></div>` : "");
   if (state.ptz) {
     const d = state.ptz.driver;
+    const pc = state.ptz.camera;
     $("health-ptz").innerHTML = healthBlock(state.ptz.health,
-      `<div class="metric"><span>driver</span><span class="mono">${d.ok ? "ok" : "error"} (${d.errors} errors)</span></div>`);
+      `<div class="metric"><span>driver</span><span class="mono ${d.ok ? "okmark" : "badmark"}">${esc(d.name)}: ${d.ok ? "ok" : "error"} (${d.errors} errors)</span></div>` +
+      (d.ok || !d.last_error ? "" : `<div class="metric"><span>last error</span><span class="mono badmark">${esc(d.last_error)}</span></div>`) +
+      (pc ? `<div class="metric"><span>camera</span><span class="mono ${pc.state === "up" ? "okmark" : "badmark"}">${esc(cameraText(pc))}</span></div>` : ""));
   }
   $("health-sse").textContent = state.lagged ? `events missed: ${state.lagged}` : "";
 }

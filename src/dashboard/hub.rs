@@ -239,6 +239,8 @@ pub struct PtzSnapshot {
     /// classified by the PTZ.
     pub ptz_loop: bool,
     pub health: LoopHealth,
+    /// A real PTZ's video link; `None` on the simulated site (the simulator renders the view).
+    pub camera: Option<crate::source::CameraHealth>,
 }
 
 impl Default for PtzSnapshot {
@@ -265,6 +267,7 @@ impl Default for PtzSnapshot {
             ptz_class: None,
             ptz_loop: false,
             health: LoopHealth::default(),
+            camera: None,
         }
     }
 }

@@ -57,18 +57,25 @@ pub fn render(hub: &Hub) -> String {
     let cam = &omni.camera;
     family(&mut out, "camera_up", "gauge", "1 while the camera delivers frames.");
     let _ = writeln!(out, "hybridcam_camera_up{{camera=\"omni\"}} {}", u8::from(cam.state.is_up()));
+    if let Some(c) = &ptz.camera {
+        let _ = writeln!(out, "hybridcam_camera_up{{camera=\"ptz\"}} {}", u8::from(c.state.is_up()));
+    }
     family(&mut out, "camera_state", "gauge", "The camera's link state (1 for the current one).");
     for name in CameraState::NAMES {
         let _ = writeln!(out, "hybridcam_camera_state{{camera=\"omni\",state=\"{name}\"}} {}", u8::from(cam.state.name() == name));
     }
     family(&mut out, "camera_reconnects_total", "counter", "Times the camera came back after a drop.");
     let _ = writeln!(out, "hybridcam_camera_reconnects_total{{camera=\"omni\"}} {}", cam.reconnects);
+    if let Some(c) = &ptz.camera {
+        let _ = writeln!(out, "hybridcam_camera_reconnects_total{{camera=\"ptz\"}} {}", c.reconnects);
+    }
     family(&mut out, "camera_loops_total", "counter", "Times a looping video file started again.");
     let _ = writeln!(out, "hybridcam_camera_loops_total{{camera=\"omni\"}} {}", cam.loops);
     family(&mut out, "errors_total", "counter", "Errors by source.");
     let _ = writeln!(out, "hybridcam_errors_total{{source=\"omni\"}} {}", omni.health.errors);
     let _ = writeln!(out, "hybridcam_errors_total{{source=\"omni_camera\"}} {}", cam.errors);
     let _ = writeln!(out, "hybridcam_errors_total{{source=\"ptz_driver\"}} {}", ptz.driver.errors);
+    let _ = writeln!(out, "hybridcam_errors_total{{source=\"ptz_camera\"}} {}", ptz.camera.as_ref().map_or(0, |c| c.errors));
     let _ = writeln!(out, "hybridcam_errors_total{{source=\"http_5xx\"}} {}", m.http_server_errors.load(Ordering::Relaxed));
     family(&mut out, "http_requests_total", "counter", "HTTP requests received.");
     let _ = writeln!(out, "hybridcam_http_requests_total {}", m.http_requests.load(Ordering::Relaxed));

@@ -11,6 +11,7 @@
 pub mod http;
 pub mod onvif;
 pub mod onvif_msg;
+pub mod reconnect;
 pub mod sim;
 pub mod soap;
 pub mod wsse;
