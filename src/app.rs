@@ -50,7 +50,7 @@ use crate::sim::{SimError, Simulator};
 use crate::record::{ClipEncoder, Recorder, RecorderMode, RecorderReport};
 use crate::source::{self, FrameSource, Next, SimSource, SourceError, SourceSettings, SourceSpec};
 use crate::driver::onvif::{OnvifDriver, OnvifOptions};
-use crate::driver::reconnect::{Connect, Reconnecting, RetryPolicy};
+use crate::driver::reconnect::{Connect, Reconnecting};
 use crate::driver::wsse::Credentials;
 use crate::track::tracker::TrackState;
 use axum::body::Bytes;
@@ -538,7 +538,7 @@ fn make_ptz_driver(cfg: &OnvifConfig) -> Result<Box<dyn PtzDriver>, AppError> {
         Ok(Box::new(d) as Box<dyn PtzDriver>)
     });
     let name = format!("onvif {}", crate::source::redact_url(&cfg.url));
-    Ok(Box::new(Reconnecting::new(name, limits, clock, RetryPolicy::default(), connect)))
+    Ok(Box::new(Reconnecting::new(name, limits, clock, crate::source::Backoff { initial_s: 1.0, ..Default::default() }, connect)))
 }
 
 /// How long the omni loop waits before asking a source that has ended (or failed) again.

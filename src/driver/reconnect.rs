@@ -9,24 +9,11 @@
 
 use super::{DriverError, PtzDriver, PtzLimits, PtzOp, PtzPose, PtzStatus};
 use crate::clock::Clock;
+use crate::source::Backoff;
 use std::sync::Arc;
 
 /// The connect function: builds a fresh session.
 pub type Connect = Box<dyn FnMut() -> Result<Box<dyn PtzDriver>, DriverError> + Send>;
-
-/// Spacing of connection attempts: `initial_s`, times `factor` after every failure, at most `max_s`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RetryPolicy {
-    pub initial_s: f64,
-    pub max_s: f64,
-    pub factor: f64,
-}
-
-impl Default for RetryPolicy {
-    fn default() -> Self {
-        Self { initial_s: 1.0, max_s: 30.0, factor: 2.0 }
-    }
-}
 
 /// See the module docs.
 pub struct Reconnecting {
@@ -36,16 +23,18 @@ pub struct Reconnecting {
     /// Known before connecting (the site's calibration), so the loop can plan while offline.
     limits: PtzLimits,
     clock: Arc<dyn Clock>,
-    policy: RetryPolicy,
-    /// No attempt before this time; the wait after the next failure.
+    /// Spacing of connection attempts (the camera links' schedule).
+    backoff: Backoff,
+    /// No attempt before this time.
     next_attempt_s: f64,
-    wait_s: f64,
+    /// Failed attempts since the last session.
+    failures: u32,
     connects: u64,
 }
 
 impl Reconnecting {
     /// Does not connect yet: the first call does.
-    pub fn new(name: impl Into<String>, limits: PtzLimits, clock: Arc<dyn Clock>, policy: RetryPolicy, connect: Connect) -> Self {
+    pub fn new(name: impl Into<String>, limits: PtzLimits, clock: Arc<dyn Clock>, backoff: Backoff, connect: Connect) -> Self {
         Self {
             name: name.into(),
             connect,
@@ -53,8 +42,8 @@ impl Reconnecting {
             limits,
             clock,
             next_attempt_s: f64::NEG_INFINITY,
-            wait_s: policy.initial_s,
-            policy,
+            failures: 0,
+            backoff,
             connects: 0,
         }
     }
@@ -79,15 +68,15 @@ impl Reconnecting {
             match (self.connect)() {
                 Ok(d) => {
                     self.connects += 1;
-                    self.wait_s = self.policy.initial_s;
+                    self.failures = 0;
                     if self.connects > 1 {
                         tracing::info!("PTZ {}: reconnected", self.name);
                     }
                     self.session = Some(d);
                 }
                 Err(e) => {
-                    self.next_attempt_s = now + self.wait_s;
-                    self.wait_s = (self.wait_s * self.policy.factor).min(self.policy.max_s);
+                    self.failures += 1;
+                    self.next_attempt_s = now + self.backoff.delay_s(self.failures);
                     return Err(e);
                 }
             }
@@ -99,10 +88,11 @@ impl Reconnecting {
         let session = self.session(op)?;
         let r = f(session.as_mut());
         if let Err(DriverError::Transport { .. }) = &r {
-            tracing::warn!("PTZ {}: connection lost; reconnecting in {:.1} s", self.name, self.policy.initial_s);
+            let wait_s = self.backoff.delay_s(1);
+            tracing::warn!("PTZ {}: connection lost; reconnecting in {wait_s:.1} s", self.name);
             self.session = None;
-            self.next_attempt_s = self.clock.now_s() + self.policy.initial_s;
-            self.wait_s = self.policy.initial_s * self.policy.factor;
+            self.failures = 1;
+            self.next_attempt_s = self.clock.now_s() + wait_s;
         }
         r
     }
@@ -153,7 +143,7 @@ mod tests {
                 Err(DriverError::Transport { op: PtzOp::Connect, detail: "connection refused".into() })
             }
         });
-        Reconnecting::new("test", limits, Arc::new(clock.clone()), RetryPolicy { initial_s: 1.0, max_s: 4.0, factor: 2.0 }, connect)
+        Reconnecting::new("test", limits, Arc::new(clock.clone()), Backoff { initial_s: 1.0, max_s: 4.0, factor: 2.0 }, connect)
     }
 
     #[test]
