@@ -248,6 +248,7 @@ fn dashboard_in_headless_chromium() {
     });
     assert_eq!((played[0].as_u64(), played[1].as_u64()), (Some(320), Some(240)), "{played:?}");
     assert!((played[2].as_f64().unwrap() - 2.0).abs() < 0.2, "duration {played:?}");
+    save_png("recordings.png", &wd.element_png("#rec-panel"));
 
     // Follow a car, then stop the service while it records: the clip is finished, not lost.
     let opt = wd.element("#target-class option[value='car']");
