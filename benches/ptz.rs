@@ -39,6 +39,44 @@ fn ptz(c: &mut Criterion) {
         });
     }
     g.finish();
+    crop(c, &frames, &models);
+}
+
+/// Grey crop → both HOGs → both SVMs for one blob: the grey copy of the crops' region only
+/// (ours) against converting the whole 1024x768 frame to grey first (the baseline).
+fn crop(c: &mut Criterion, frames: &[hybridcam::image::BgrImage], models: &PtzClassifier) {
+    use hybridcam::classify::hog::{gray_crop, gray_mat};
+    use hybridcam::classify::svm::{PtzExtractors, PtzRoute};
+    use hybridcam::ptz::foreground::ForegroundResult;
+    let mut fg = PtzForeground::new(ForegroundParams::default()).unwrap();
+    let (frame, bbox) = frames
+        .iter()
+        .chain(frames.iter())
+        .find_map(|f| match fg.feed(f, false).unwrap() {
+            ForegroundResult::Ready { blob: Some(b) } => Some((f, b.bbox)),
+            _ => None,
+        })
+        .expect("a blob in the bench frames");
+    let routes = [PtzRoute::PedestrianMotorcycle, PtzRoute::CarVan];
+    let windows = routes.map(|r| r.window());
+    let mut ex = PtzExtractors::new().unwrap();
+    let mut g = c.benchmark_group("crop_hog_svm");
+    let mut buf = hybridcam::image::GrayImage::new(0, 0);
+    g.bench_function("ours_grey_crop_only", |b| {
+        b.iter(|| {
+            let local = gray_crop(frame, bbox, &windows, &mut buf).unwrap();
+            let m = gray_mat(&buf).unwrap();
+            routes.map(|r| models.svm(r).predict(&ex.for_route(r).extract_mat(&m, local).unwrap()).unwrap().0)
+        })
+    });
+    g.bench_function("baseline_grey_whole_frame", |b| {
+        b.iter(|| {
+            let full = frame.to_gray();
+            let m = gray_mat(&full).unwrap();
+            routes.map(|r| models.svm(r).predict(&ex.for_route(r).extract_mat(&m, bbox).unwrap()).unwrap().0)
+        })
+    });
+    g.finish();
 }
 
 criterion_group!(benches, ptz);

@@ -59,18 +59,42 @@ impl BgrImage {
     }
     /// As [`BgrImage::to_gray`], into an existing buffer (resized if needed).
     pub fn to_gray_into(&self, out: &mut GrayImage) {
-        const SHIFT: u32 = 14;
-        const BW: u32 = 1868; // round(0.114 * 2^14)
-        const GW: u32 = 9617; // round(0.587 * 2^14)
-        const RW: u32 = 4899; // round(0.299 * 2^14)
         out.width = self.width;
         out.height = self.height;
         out.data.resize(self.width * self.height, 0);
         for (o, px) in out.data.iter_mut().zip(self.data.chunks_exact(3)) {
-            let v = px[0] as u32 * BW + px[1] as u32 * GW + px[2] as u32 * RW;
-            *o = ((v + (1 << (SHIFT - 1))) >> SHIFT) as u8;
+            *o = gray_of(px);
         }
     }
+    /// As [`BgrImage::to_gray_into`] for the rectangle x0..x1 × y0..y1 only (clipped to the
+    /// image): a crop needs its own pixels in grey, not the whole frame's.
+    pub fn to_gray_region_into(&self, x0: usize, y0: usize, x1: usize, y1: usize, out: &mut GrayImage) {
+        let (x1, y1) = (x1.min(self.width), y1.min(self.height));
+        let (w, h) = (x1.saturating_sub(x0), y1.saturating_sub(y0));
+        out.width = w;
+        out.height = h;
+        out.data.resize(w * h, 0);
+        if w == 0 {
+            return;
+        }
+        for (y, row) in (y0..y1).zip(out.data.chunks_exact_mut(w)) {
+            let src = &self.data[(y * self.width + x0) * 3..(y * self.width + x1) * 3];
+            for (o, px) in row.iter_mut().zip(src.chunks_exact(3)) {
+                *o = gray_of(px);
+            }
+        }
+    }
+}
+
+/// One BGR pixel's grey value (OpenCV's weights, 14-bit fixed point, rounded).
+#[inline]
+fn gray_of(px: &[u8]) -> u8 {
+    const SHIFT: u32 = 14;
+    const BW: u32 = 1868; // round(0.114 * 2^14)
+    const GW: u32 = 9617; // round(0.587 * 2^14)
+    const RW: u32 = 4899; // round(0.299 * 2^14)
+    let v = px[0] as u32 * BW + px[1] as u32 * GW + px[2] as u32 * RW;
+    ((v + (1 << (SHIFT - 1))) >> SHIFT) as u8
 }
 
 #[cfg(test)]

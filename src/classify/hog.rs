@@ -12,7 +12,7 @@
 
 use super::ClassifyError;
 use crate::geom::Rect;
-use crate::image::GrayImage;
+use crate::image::{BgrImage, GrayImage};
 use opencv::core::{self, Mat, Size, Vector};
 use opencv::objdetect::{HOGDescriptor, HOGDescriptor_HistogramNormType};
 use opencv::prelude::*;
@@ -110,6 +110,35 @@ fn resize_to(src: &(impl MatTraitConst + core::ToInputArray), window: HogWindow)
     let mut out = Mat::default();
     imgproc::resize(src, &mut out, Size::new(ww as i32, wh as i32), 0.0, 0.0, interp).map_err(cv("crop resize"))?;
     Ok(out)
+}
+
+/// Grey copy of only the part of a colour `frame` that the crops of `bbox` for `windows` read
+/// (the box enlarged to each window's aspect, plus one pixel, clipped to the frame) into `buf`;
+/// returns `bbox` in `buf`'s pixels. Converting the whole 1024x768 frame for one crop cost ~1 ms.
+///
+/// [`crop_window_mat`] on (`buf`, the returned box) gives the same window as on the whole grey
+/// frame and `bbox`: the region is offset by whole pixels, at least one pixel short of where
+/// every enlarged box starts (so the rounding of its corner does not change), and it is cut
+/// only at the frame's own edges, where both crops replicate the same border pixels.
+pub fn gray_crop(frame: &BgrImage, bbox: Rect, windows: &[HogWindow], buf: &mut GrayImage) -> Result<Rect, ClassifyError> {
+    if !(bbox.x.is_finite() && bbox.y.is_finite() && bbox.w.is_finite() && bbox.h.is_finite()) {
+        return Err(ClassifyError::Input(format!("box {bbox:?} is not finite")));
+    }
+    let (mut x0, mut y0, mut x1, mut y1) = (i64::MAX, i64::MAX, i64::MIN, i64::MIN);
+    for &w in windows {
+        let r = enlarge_to_aspect(bbox, w.aspect_w_over_h());
+        x0 = x0.min(r.x as i64 - 1);
+        y0 = y0.min(r.y as i64 - 1);
+        x1 = x1.max((r.x + r.width) as i64 + 1);
+        y1 = y1.max((r.y + r.height) as i64 + 1);
+    }
+    let (fw, fh) = (frame.width as i64, frame.height as i64);
+    let (x0, y0, x1, y1) = (x0.clamp(0, fw), y0.clamp(0, fh), x1.clamp(0, fw), y1.clamp(0, fh));
+    if x1 <= x0 || y1 <= y0 {
+        return Err(ClassifyError::Input(format!("box {bbox:?} lies outside the {fw}x{fh} frame")));
+    }
+    frame.to_gray_region_into(x0 as usize, y0 as usize, x1 as usize, y1 as usize, buf);
+    Ok(Rect::new(bbox.x - x0 as f64, bbox.y - y0 as f64, bbox.w, bbox.h))
 }
 
 /// A borrowed OpenCV view of a [`GrayImage`] (no copy).
@@ -237,6 +266,39 @@ mod tests {
         // Already wider than 2.5: height grows.
         let r = enlarge_to_aspect(Rect::new(0.0, 0.0, 300.0, 60.0), 2.5);
         assert_eq!((r.x, r.y, r.width, r.height), (0, -30, 300, 120));
+    }
+
+    #[test]
+    fn grey_crop_gives_the_same_descriptors_as_the_whole_grey_frame() {
+        let (w, h) = (200usize, 150usize);
+        let mut img = BgrImage::new(w, h);
+        for (i, v) in img.data.iter_mut().enumerate() {
+            *v = ((i * 7919) % 253) as u8;
+        }
+        let full = img.to_gray();
+        let fm = gray_mat(&full).unwrap();
+        let mut buf = GrayImage::new(0, 0);
+        let windows = [HogWindow::Square120, HogWindow::Wide300x120];
+        let mut ex: Vec<HogExtractor> = windows.iter().map(|&w| HogExtractor::new(w).unwrap()).collect();
+        // Inside, touching each border, half-pixel corners, wider than tall and taller than wide.
+        let boxes = [
+            Rect::new(50.0, 40.0, 30.0, 60.0),
+            Rect::new(0.0, 10.0, 40.0, 30.0),
+            Rect::new(170.0, 120.0, 30.0, 30.0),
+            Rect::new(60.5, 0.5, 81.0, 20.0),
+            Rect::new(-10.0, 100.0, 30.0, 70.0),
+            Rect::new(12.5, 33.5, 7.0, 9.0),
+        ];
+        for b in boxes {
+            let local = gray_crop(&img, b, &windows, &mut buf).unwrap();
+            assert!(buf.width <= w && buf.height <= h);
+            let cm = gray_mat(&buf).unwrap();
+            for e in ex.iter_mut() {
+                assert_eq!(e.extract_mat(&fm, b).unwrap(), e.extract_mat(&cm, local).unwrap(), "{b:?} {:?}", e.window());
+            }
+        }
+        assert!(gray_crop(&img, Rect::new(500.0, 10.0, 20.0, 20.0), &windows, &mut buf).is_err());
+        assert!(gray_crop(&img, Rect::new(f64::NAN, 10.0, 20.0, 20.0), &windows, &mut buf).is_err());
     }
 
     #[test]

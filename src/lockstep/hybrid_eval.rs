@@ -30,7 +30,8 @@ use crate::mapping::lead::LeadMode;
 use crate::mapping::lut::Lut;
 use crate::omni::pipeline::OmniConfig;
 use crate::ptz::foreground::ForegroundParams;
-use crate::ptz::pipeline::{PtzLoopConfig, PtzPipeline, PtzVotes};
+use crate::mapping::lut::Lookup;
+use crate::ptz::pipeline::{pixel_of_direction, PtzLoopConfig, PtzPipeline, PtzVotes};
 use crate::ptz::scheduler::Job;
 use crate::sim::scenario::Scenario;
 use crate::sim::Simulator;
@@ -92,8 +93,37 @@ pub struct FollowReport {
     pub targets: u64,
 }
 
+/// Why an object got (or did not get) PTZ votes: what the scheduler did with its track and what
+/// the PTZ saw during its classify job, checked against the simulator's truth (scoring only).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct PtzDiagnosis {
+    /// Schedule events of the track, in order (`started: region entered`, `skipped: …`).
+    pub schedule: Vec<String>,
+    /// PTZ frames while the track's classify job held the camera, and how many were still.
+    pub job_frames: u32,
+    pub still_frames: u32,
+    /// Still frames of the job where the object's true PTZ box was in view (any part / whole).
+    pub in_view_frames: u32,
+    pub fully_in_view_frames: u32,
+    /// Classified frames whose blob best matched (IoU) this object / another object / nothing.
+    pub blob_on_object: u32,
+    pub blob_on_other: u32,
+    pub blob_on_nothing: u32,
+    /// Mean IoU of the blob with this object's true PTZ box, and mean H/W of blob and of true box
+    /// over the classified frames on this object.
+    pub mean_iou: f64,
+    pub mean_blob_hw: f64,
+    pub mean_true_hw: f64,
+    /// Still frames with the object in view where the track's position mapped into the PTZ frame
+    /// (LUT + pinhole) was available, lay inside the object's true box grown by half its size,
+    /// and the mean offset from the true box centre in box sizes (x, y).
+    pub predicted_frames: u32,
+    pub predicted_inside: u32,
+    pub mean_offset: (f64, f64),
+}
+
 /// Per object: the three answers.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct HybridObject {
     pub id: u64,
     pub class: ObjectClass,
@@ -102,6 +132,7 @@ pub struct HybridObject {
     pub ptz_only: Option<ObjectClass>,
     pub hybrid: Option<ObjectClass>,
     pub ptz_frames: u32,
+    pub diagnosis: PtzDiagnosis,
 }
 
 /// `hybridcam eval` with the PTZ side.
@@ -159,6 +190,8 @@ pub fn evaluate_hybrid(
     let mut ptz = PtzPipeline::new(cfg, lut, models)?;
     let mut frame = BgrImage::new(0, 0);
     let mut follow_frames = Vec::new();
+    let mut diag = Diagnoser::default();
+    let hfov = s.ptz.hfov_deg;
     let mut busy = Duration::ZERO;
     let mut n = 0u64;
     let omni_report = evaluate_omni_with(sim, knn, omni, &params.omni, progress, |sim, omni_out| {
@@ -169,10 +202,26 @@ pub fn evaluate_hybrid(
             sim.exposure_poses(&mut m)
         };
         sim.render_ptz(open, close, &mut frame);
+        let moving = status.as_ref().map_or(true, |s| s.moving);
+        let driver_pose = status.as_ref().ok().map(|s| s.pose);
         let t0 = Instant::now();
-        ptz.process(sim.time_s(), omni_out, &frame, status, &mut driver as &mut dyn PtzDriver)?;
+        let out = ptz.process(sim.time_s(), omni_out, &frame, status, &mut driver as &mut dyn PtzDriver)?.clone();
         busy += t0.elapsed();
         n += 1;
+        let pose = driver_pose;
+        let predicted = |id: u64| {
+            let t = omni_out.tracks.iter().find(|t| t.id == id)?;
+            let Lookup::Reachable { pan_deg, tilt_deg, .. } = lut.lookup(t.centroid) else { return None };
+            pixel_of_direction(pose?, pan_deg, tilt_deg, pw, ph, hfov)
+        };
+        diag.frame(&out, ptz.scheduler().job(), moving, sim, pw, ph, &predicted);
+        if let (Ok(dbg), Some(tid)) = (std::env::var("HYDBG"), ptz.scheduler().job().track_id()) {
+            if dbg == tid.to_string() {
+                let bl: Vec<String> = ptz.blobs().iter().map(|b| format!("{:.0},{:.0},{:.0},{:.0}", b.bbox.x, b.bbox.y, b.bbox.w, b.bbox.h)).collect();
+                let tb: Vec<String> = sim.truth().objects.iter().filter_map(|o| o.ptz_bbox.map(|b| format!("{}:{}:{:.0},{:.0},{:.0},{:.0}", o.id, o.class.name(), b.x, b.y, b.w, b.h))).collect();
+                eprintln!("t={:.2} moving={moving} pose={:?} pred={:?} blobs=[{}] truth=[{}] cls={:?}", sim.time_s(), driver_pose, predicted(tid), bl.join(" "), tb.join(" "), out.classified.map(|c| c.1.hw));
+            }
+        }
         if let Job::Follow { track_id, .. } = ptz.scheduler().job() {
             let boxes = sim.truth().objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();
             follow_frames.push(FollowFrame { track: track_id, boxes });
@@ -180,7 +229,7 @@ pub fn evaluate_hybrid(
         Ok(())
     })?;
     let votes = ptz.votes();
-    let (per_object, ptz_only, hybrid) = score_routes(&omni_report, votes);
+    let (per_object, ptz_only, hybrid) = score_routes(&omni_report, votes, &diag);
     let follow = params.target_class.map(|_| score_follow(&omni_report, &follow_frames, pw, ph));
     Ok(HybridEvalReport {
         omni: omni_report,
@@ -194,7 +243,7 @@ pub fn evaluate_hybrid(
 }
 
 /// PTZ-only and hybrid answers for the crossing objects of the omni report (module docs).
-fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>) -> (Vec<HybridObject>, RouteScore, RouteScore) {
+fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &Diagnoser) -> (Vec<HybridObject>, RouteScore, RouteScore) {
     let (mut c_ptz, mut c_hyb) = (ConfusionMatrix::new(), ConfusionMatrix::new());
     let (mut wrong_ptz, mut wrong_hyb) = (0, 0);
     let mut objects = Vec::new();
@@ -219,6 +268,7 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>) -> (Vec<
             ptz_only,
             hybrid,
             ptz_frames: v.map_or(0, |v| v.frames),
+            diagnosis: o.track.map(|t| diag.diagnose(t, o.id)).unwrap_or_default(),
         });
     }
     (
@@ -226,6 +276,91 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>) -> (Vec<
         RouteScore { classification: c_ptz.report(), wrong_svm: wrong_ptz },
         RouteScore { classification: c_hyb.report(), wrong_svm: wrong_hyb },
     )
+}
+
+/// What the PTZ saw per classify job, kept until the track → object match is known.
+#[derive(Default)]
+struct Diagnoser {
+    schedule: BTreeMap<u64, Vec<String>>,
+    /// Per track: (job frames, still frames).
+    frames: BTreeMap<u64, (u32, u32)>,
+    /// Per track, per still frame: the track's predicted PTZ pixel and the objects in view (id,
+    /// wholly inside the frame, true box).
+    views: BTreeMap<u64, Vec<(Option<crate::geom::Point2>, Vec<(u64, bool, Rect)>)>>,
+    /// Per track, per classified frame: the blob's H/W and its best true match (id, IoU, H/W).
+    blobs: BTreeMap<u64, Vec<(f64, Option<(u64, f64, f64)>)>>,
+}
+
+impl Diagnoser {
+    /// The diagnosis of `track` as seen for ground-truth object `object`.
+    fn diagnose(&self, track: u64, object: u64) -> PtzDiagnosis {
+        let (job_frames, still_frames) = self.frames.get(&track).copied().unwrap_or_default();
+        let mut d = PtzDiagnosis { schedule: self.schedule.get(&track).cloned().unwrap_or_default(), job_frames, still_frames, ..Default::default() };
+        for (p, v) in self.views.get(&track).into_iter().flatten() {
+            if let Some(&(_, full, b)) = v.iter().find(|(id, _, _)| *id == object) {
+                d.in_view_frames += 1;
+                d.fully_in_view_frames += full as u32;
+                if let Some(p) = p {
+                    let c = b.center();
+                    let (ox, oy) = ((p.x - c.x) / b.w.max(1.0), (p.y - c.y) / b.h.max(1.0));
+                    d.predicted_frames += 1;
+                    d.predicted_inside += (ox.abs() <= 1.0 && oy.abs() <= 1.0) as u32;
+                    d.mean_offset.0 += ox;
+                    d.mean_offset.1 += oy;
+                }
+            }
+        }
+        let k = d.predicted_frames.max(1) as f64;
+        d.mean_offset = (d.mean_offset.0 / k, d.mean_offset.1 / k);
+        for &(hw, m) in self.blobs.get(&track).into_iter().flatten() {
+            match m {
+                Some((id, iou, true_hw)) if id == object => {
+                    d.blob_on_object += 1;
+                    d.mean_iou += iou;
+                    d.mean_blob_hw += hw;
+                    d.mean_true_hw += true_hw;
+                }
+                Some(_) => d.blob_on_other += 1,
+                None => d.blob_on_nothing += 1,
+            }
+        }
+        let k = d.blob_on_object.max(1) as f64;
+        d.mean_iou /= k;
+        d.mean_blob_hw /= k;
+        d.mean_true_hw /= k;
+        d
+    }
+
+    /// One PTZ frame (the simulator's truth is read for the diagnosis only).
+    #[allow(clippy::too_many_arguments)]
+    fn frame(&mut self, out: &crate::ptz::pipeline::PtzOutput, job: Job, moving: bool, sim: &Simulator, w: f64, h: f64, predicted: &dyn Fn(u64) -> Option<crate::geom::Point2>) {
+        use crate::ptz::pipeline::PtzEvent;
+        use crate::ptz::scheduler::ScheduleEvent;
+        for e in &out.events {
+            let (id, text) = match e {
+                PtzEvent::Schedule(ScheduleEvent::Started { track_id, t_s, reason, .. }) => (*track_id, format!("{t_s:.2} started: {reason}")),
+                PtzEvent::Schedule(ScheduleEvent::Finished { track_id, t_s, reason, .. }) => (*track_id, format!("{t_s:.2} finished: {reason}")),
+                PtzEvent::Schedule(ScheduleEvent::Skipped { track_id, t_s, reason, .. }) => (*track_id, format!("{t_s:.2} skipped: {reason}")),
+                _ => continue,
+            };
+            self.schedule.entry(id).or_default().push(text);
+        }
+        let Job::Classify { track_id, .. } = job else { return };
+        let f = self.frames.entry(track_id).or_default();
+        f.0 += 1;
+        if moving {
+            return;
+        }
+        f.1 += 1;
+        let truth = sim.truth();
+        let boxes: Vec<(u64, Rect)> = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();
+        let inside = |b: &Rect| b.x > 1.0 && b.y > 1.0 && b.right() < w - 1.0 && b.bottom() < h - 1.0;
+        self.views.entry(track_id).or_default().push((predicted(track_id), boxes.iter().map(|(id, b)| (*id, inside(b), *b)).collect()));
+        if let Some((bbox, ans)) = out.classified {
+            let best = boxes.iter().map(|(id, t)| (*id, t.iou(&bbox), t.h / t.w.max(1e-9))).filter(|x| x.1 > 0.0).max_by(|a, b| a.1.total_cmp(&b.1));
+            self.blobs.entry(track_id).or_default().push((ans.hw, best));
+        }
+    }
 }
 
 fn score_follow(omni: &OmniEvalReport, frames: &[FollowFrame], w: f64, h: f64) -> FollowReport {

@@ -8,7 +8,8 @@
 
 use crate::classify::svm::{PtzClassifier, PtzExtractors, PtzRoute};
 use crate::classify::ClassifyError;
-use crate::image::BgrImage;
+use crate::classify::hog::{gray_crop, gray_mat};
+use crate::image::{BgrImage, GrayImage};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::sim::scenario::Scenario;
 use crate::sim::{SimError, Simulator};
@@ -39,11 +40,11 @@ pub struct PtzBenchReport {
     pub fps: f64,
     pub ms_per_frame: f64,
     /// Milliseconds per frame per stage: mog2 (shrink + MOG2 + opening + components), crop
-    /// (grey frame for the crops), hog (both windows), svm (decider + both SVMs).
+    /// (grey copy of the crops' region), hog (both windows), svm (decider + both SVMs).
     pub stages: BTreeMap<String, f64>,
     /// Frames whose largest blob was classified.
     pub classified_frames: usize,
-    /// HOG + SVM per classified crop (both routes), ms.
+    /// Grey crop + HOG + SVM per classified crop (both routes), ms.
     pub ms_per_crop: f64,
     /// The same loop with MOG2 at full resolution.
     pub baseline_fps: f64,
@@ -74,6 +75,7 @@ pub struct PtzFrameLoop<'m> {
     fg: PtzForeground,
     ex: PtzExtractors,
     models: &'m PtzClassifier,
+    crop: GrayImage,
     /// Time per stage: mog2, crop, hog, svm.
     pub times: [Duration; 4],
     pub classified: usize,
@@ -81,7 +83,7 @@ pub struct PtzFrameLoop<'m> {
 
 impl<'m> PtzFrameLoop<'m> {
     pub fn new(params: ForegroundParams, models: &'m PtzClassifier) -> Result<Self, PtzBenchError> {
-        Ok(Self { fg: PtzForeground::new(params)?, ex: PtzExtractors::new()?, models, times: [Duration::ZERO; 4], classified: 0 })
+        Ok(Self { fg: PtzForeground::new(params)?, ex: PtzExtractors::new()?, models, crop: GrayImage::new(0, 0), times: [Duration::ZERO; 4], classified: 0 })
     }
 
     /// One still frame; returns the classes the two SVMs gave its largest blob, if any.
@@ -91,10 +93,12 @@ impl<'m> PtzFrameLoop<'m> {
         let t1 = Instant::now();
         self.times[0] += t1 - t0;
         let ForegroundResult::Ready { blob: Some(b) } = r else { return Ok(None) };
-        let gray = crate::video::gray_to_mat(&frame.to_gray())?;
+        let windows = [PtzRoute::PedestrianMotorcycle.window(), PtzRoute::CarVan.window()];
+        let local = gray_crop(frame, b.bbox, &windows, &mut self.crop)?;
+        let gray = gray_mat(&self.crop)?;
         let t2 = Instant::now();
-        let pm = self.ex.for_route(PtzRoute::PedestrianMotorcycle).extract_mat(&gray, b.bbox)?;
-        let cv = self.ex.for_route(PtzRoute::CarVan).extract_mat(&gray, b.bbox)?;
+        let pm = self.ex.for_route(PtzRoute::PedestrianMotorcycle).extract_mat(&gray, local)?;
+        let cv = self.ex.for_route(PtzRoute::CarVan).extract_mat(&gray, local)?;
         let t3 = Instant::now();
         let _route = self.models.decider.route(b.bbox.h / b.bbox.w.max(1e-9));
         let a = self.models.pedestrian_motorcycle.predict(&pm)?.0;
@@ -146,7 +150,7 @@ pub fn run(input: &[BgrImage], models: &PtzClassifier, params: ForegroundParams,
     let base_s = time_loop(&mut base, input, n)?;
     let ms = |d: Duration| d.as_secs_f64() * 1e3 / n as f64;
     let stages = ["mog2", "crop", "hog", "svm"].iter().zip(ours.times).map(|(k, d)| (k.to_string(), ms(d))).collect();
-    let crop_ms = (ours.times[2] + ours.times[3]).as_secs_f64() * 1e3 / ours.classified.max(1) as f64;
+    let crop_ms = (ours.times[1] + ours.times[2] + ours.times[3]).as_secs_f64() * 1e3 / ours.classified.max(1) as f64;
     let (w, h) = input.first().map_or((0, 0), |f| (f.width, f.height));
     Ok(PtzBenchReport {
         width: w,

@@ -107,6 +107,8 @@ pub struct PtzForeground {
     labels: Mat,
     stats: Mat,
     centroids: Mat,
+    /// Every blob of the last ready frame that reached `min_area_px`, largest first.
+    blobs: Vec<PtzBlob>,
 }
 
 impl PtzForeground {
@@ -126,6 +128,7 @@ impl PtzForeground {
             labels: Mat::default(),
             stats: Mat::default(),
             centroids: Mat::default(),
+            blobs: Vec::new(),
         })
     }
 
@@ -138,6 +141,12 @@ impl PtzForeground {
         self.needs_restart = true;
     }
 
+    /// Every blob of the last frame that returned [`ForegroundResult::Ready`], largest first
+    /// (several objects can cross a still view at once).
+    pub fn blobs(&self) -> &[PtzBlob] {
+        &self.blobs
+    }
+
     /// The cleaned foreground mask of the last used frame (downscaled).
     pub fn mask(&self) -> &Mat {
         &self.clean
@@ -147,6 +156,7 @@ impl PtzForeground {
     pub fn feed(&mut self, frame: &BgrImage, camera_moving: bool) -> Result<ForegroundResult, ForegroundError> {
         let index = self.frames;
         self.frames += 1;
+        self.blobs.clear();
         if camera_moving {
             self.needs_restart = true;
             return Ok(ForegroundResult::SkippedMoving);
@@ -176,23 +186,19 @@ impl PtzForeground {
             return Ok(ForegroundResult::WarmingUp { remaining: self.params.warmup_frames + 1 - self.still_frames });
         }
         let n = imgproc::connected_components_with_stats(&self.clean, &mut self.labels, &mut self.stats, &mut self.centroids, 8, CV_32S)?;
-        let mut best: Option<(i32, i32)> = None;
+        let scale = d as f64;
+        self.blobs.clear();
         for label in 1..n {
-            let area = *self.stats.at_2d::<i32>(label, imgproc::CC_STAT_AREA)?;
-            if best.is_none_or(|(_, a)| area > a) {
-                best = Some((label, area));
+            let s = |c| self.stats.at_2d::<i32>(label, c).map(|v| *v as f64);
+            let area_px = s(imgproc::CC_STAT_AREA)? * scale * scale;
+            if area_px >= self.params.min_area_px {
+                let (x, y, w, h) = (s(imgproc::CC_STAT_LEFT)?, s(imgproc::CC_STAT_TOP)?, s(imgproc::CC_STAT_WIDTH)?, s(imgproc::CC_STAT_HEIGHT)?);
+                self.blobs.push(PtzBlob { bbox: Rect::new(x * scale, y * scale, w * scale, h * scale), area_px });
             }
         }
-        let scale = d as f64;
-        let blob = match best {
-            Some((label, area)) if area as f64 * scale * scale >= self.params.min_area_px => {
-                let s = |c| self.stats.at_2d::<i32>(label, c).map(|v| *v as f64);
-                let (x, y, w, h) = (s(imgproc::CC_STAT_LEFT)?, s(imgproc::CC_STAT_TOP)?, s(imgproc::CC_STAT_WIDTH)?, s(imgproc::CC_STAT_HEIGHT)?);
-                Some(PtzBlob { bbox: Rect::new(x * scale, y * scale, w * scale, h * scale), area_px: area as f64 * scale * scale })
-            }
-            _ => None,
-        };
-        Ok(ForegroundResult::Ready { blob })
+        // Largest first (the stable sort keeps label order among equals).
+        self.blobs.sort_by(|a, b| b.area_px.total_cmp(&a.area_px));
+        Ok(ForegroundResult::Ready { blob: self.blobs.first().copied() })
     }
 }
 

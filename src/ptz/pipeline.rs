@@ -24,11 +24,12 @@
 //! command is retried on a later frame.
 
 use crate::class::ObjectClass;
+use crate::classify::hog::{gray_crop, gray_mat};
 use crate::classify::svm::{PtzClassifier, PtzExtractors, PtzRoute};
 use crate::classify::ClassifyError;
 use crate::driver::{DriverError, PtzDriver, PtzPose, PtzStatus};
 use crate::geom::{angle_diff_deg, Point2, Rect};
-use crate::image::BgrImage;
+use crate::image::{BgrImage, GrayImage};
 use crate::mapping::lead::{DelayEstimator, LeadMode};
 use crate::mapping::lut::{Lookup, Lut};
 use crate::mapping::zoom::ZoomLaw;
@@ -36,7 +37,7 @@ use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
 
 /// Errors that stop the PTZ loop (driver errors do not: see the module docs).
@@ -50,8 +51,6 @@ pub enum PtzLoopError {
     Foreground(#[from] ForegroundError),
     #[error("PTZ loop classify: {0}")]
     Classify(#[from] ClassifyError),
-    #[error("PTZ loop: frame {frame}: OpenCV: {reason}")]
-    OpenCv { frame: u64, reason: String },
 }
 
 /// Settings of the PTZ loop.
@@ -66,6 +65,14 @@ pub struct PtzLoopConfig {
     pub follow_zoom: bool,
     /// Classify jobs zoom to this fraction of the zoom law (wider view: more frames per crossing).
     pub classify_zoom_factor: f64,
+    /// Longest extra lead of a classify aim for the object to enter the view from outside
+    /// (slow or distant objects would otherwise make the camera wait for seconds). Off (0) by
+    /// default: on `eval --seconds 120 --seed 201` a 1.5 s cap classified 34 of 65 objects
+    /// against 38 without (the longer wait loses more objects than the cleaner blobs win).
+    pub classify_entry_max_s: f64,
+    /// Re-aims of a classify job whose object already stood in the view once the camera settled.
+    /// Off (0) by default: one re-aim (with a 1 s entry cap) classified only 28 of 65 objects.
+    pub classify_max_reaims: u32,
     /// Follow jobs zoom to this fraction of the zoom law: the law frames the object tightly, and a
     /// tight frame loses the target at the first prediction error of a slow camera.
     pub follow_zoom_factor: f64,
@@ -76,6 +83,12 @@ pub struct PtzLoopConfig {
     /// ...for this many still frames, or when it reaches `max_votes`.
     pub blob_gone_frames: u32,
     pub max_votes: u32,
+    /// A blob belongs to a track when the track's position, mapped into the PTZ frame (LUT +
+    /// pinhole model), lies in the blob's box grown by this fraction of its width and height.
+    pub assoc_margin: f64,
+    /// Blobs closer than this to the frame edge (px) are not classified: the object is cut off,
+    /// so neither its H/W nor its HOG describes its class.
+    pub edge_margin_px: f64,
     /// The PTZ's horizontal field of view at 1x (deadband, zoom clamp) and zoom range.
     pub hfov_1x_deg: f64,
     pub zoom_max: f64,
@@ -89,16 +102,20 @@ impl Default for PtzLoopConfig {
     fn default() -> Self {
         Self {
             scheduler: SchedulerConfig::default(),
-            lead: LeadMode::Delay { extra_s: 0.5 },
+            lead: LeadMode::Delay { extra_s: 0.3 },
             foreground: ForegroundParams::default(),
             fps: 25.0,
             follow_zoom: true,
             classify_zoom_factor: 0.35,
+            classify_entry_max_s: 0.0,
+            classify_max_reaims: 0,
             follow_zoom_factor: 0.5,
             follow_deadband: 0.15,
             min_votes: 5,
             blob_gone_frames: 3,
             max_votes: 20,
+            assoc_margin: 0.5,
+            edge_margin_px: 4.0,
             hfov_1x_deg: 55.0,
             zoom_max: 24.0,
             home: PtzPose { pan_deg: 0.0, tilt_deg: -19.0, zoom: 1.0 },
@@ -122,6 +139,9 @@ impl PtzLoopConfig {
         }
         if self.max_votes == 0 || self.min_votes > self.max_votes {
             return bad("min_votes/max_votes", "need 1 ≤ max_votes and min_votes ≤ max_votes");
+        }
+        if !(self.assoc_margin >= 0.0 && self.assoc_margin.is_finite() && self.edge_margin_px >= 0.0 && self.edge_margin_px.is_finite()) {
+            return bad("assoc_margin/edge_margin_px", "must be finite and ≥ 0");
         }
         if !(self.hfov_1x_deg > 0.0 && self.hfov_1x_deg < 180.0 && self.zoom_max >= 1.0) {
             return bad("hfov_1x_deg/zoom_max", "need 0 < hfov < 180 and zoom_max ≥ 1");
@@ -216,16 +236,21 @@ pub struct PtzPipeline<'m> {
     zoom_law: ZoomLaw,
     models: &'m PtzClassifier,
     ex: PtzExtractors,
+    /// Grey copy of the part of the frame the current blob's crops read.
+    crop: GrayImage,
     fg: PtzForeground,
     sched: Scheduler,
     delay: DelayEstimator,
-    frame: u64,
     /// The last pose commanded and when (for the move-time model), and whether it is pending.
     target: Option<PtzPose>,
     cmd: Option<(f64, PtzPose, PtzPose)>,
     /// The job the current target was computed for (classify aims once per job).
     aimed_for: Option<Job>,
     went_home: bool,
+    /// The classify job's first still frame was checked for the object already in view, and
+    /// how often the job re-aimed because it was.
+    checked_view: bool,
+    reaims: u32,
     /// The job as of the last omni frame ingested (a change finalises a classify job, whether
     /// the scheduler or an operator command changed it).
     job_seen: Job,
@@ -235,6 +260,12 @@ pub struct PtzPipeline<'m> {
     blob_gone: u32,
     job_votes: u32,
     votes: BTreeMap<u64, PtzVotes>,
+    /// Tracks that entered the classification region and are still live: any of them crossing
+    /// the still view is classified, not only the job's.
+    entered: BTreeSet<u64>,
+    /// Frame index of each track's last matched blob (for tracks classified in passing).
+    last_seen: BTreeMap<u64, u64>,
+    frame: u64,
     omni_class: BTreeMap<u64, ObjectClass>,
     decided: BTreeMap<u64, bool>,
     skipped: Vec<(u64, &'static str)>,
@@ -252,14 +283,16 @@ impl<'m> PtzPipeline<'m> {
             zoom_law: lut.zoom_law().copied().unwrap_or_else(ZoomLaw::paper_default),
             models,
             ex: PtzExtractors::new()?,
+            crop: GrayImage::new(0, 0),
             fg: PtzForeground::new(cfg.foreground)?,
             sched: Scheduler::new(cfg.scheduler)?,
             delay: DelayEstimator::new(cfg.prior_latency_s, cfg.prior_speed_deg_s),
-            frame: 0,
             target: None,
             cmd: None,
             aimed_for: None,
             went_home: false,
+            checked_view: false,
+            reaims: 0,
             job_seen: Job::Idle,
             was_moving: false,
             pose: None,
@@ -267,6 +300,9 @@ impl<'m> PtzPipeline<'m> {
             blob_gone: 0,
             job_votes: 0,
             votes: BTreeMap::new(),
+            entered: BTreeSet::new(),
+            last_seen: BTreeMap::new(),
+            frame: 0,
             omni_class: BTreeMap::new(),
             decided: BTreeMap::new(),
             skipped: Vec::new(),
@@ -282,6 +318,10 @@ impl<'m> PtzPipeline<'m> {
     /// Votes of every object the PTZ classified so far.
     pub fn votes(&self) -> &BTreeMap<u64, PtzVotes> {
         &self.votes
+    }
+    /// Every foreground blob of the last still frame past warm-up, largest first.
+    pub fn blobs(&self) -> &[crate::ptz::foreground::PtzBlob] {
+        self.fg.blobs()
     }
     pub fn delay_model(&self) -> &DelayEstimator {
         &self.delay
@@ -318,8 +358,6 @@ impl<'m> PtzPipeline<'m> {
     ) -> Result<&PtzOutput, PtzLoopError> {
         self.out = PtzOutput::default();
         self.t_s = t_s;
-        let index = self.frame;
-        self.frame += 1;
         self.ingest_omni(t_s, omni);
         // Driver status: settle times feed the move-time model.
         let (moving, pose) = match &status {
@@ -336,15 +374,20 @@ impl<'m> PtzPipeline<'m> {
         }
         self.was_moving = moving;
         self.pose = pose;
-        self.steer(t_s, omni, driver);
+        self.steer(t_s, omni, driver, (frame.width as f64, frame.height as f64));
         // Foreground and classification on still frames of a classify or follow job.
+        self.frame += 1;
         let r = self.fg.feed(frame, moving)?;
         if let ForegroundResult::Ready { blob } = r {
             match (blob, self.sched.job()) {
-                (Some(b), Job::Classify { track_id, .. } | Job::Follow { track_id, .. }) => {
+                (_, Job::Classify { track_id, .. }) => self.classify_in_view(frame, omni, track_id)?,
+                (Some(b), Job::Follow { track_id, .. }) => {
                     self.last_blob = Some(b.bbox);
                     self.blob_gone = 0;
-                    self.classify_blob(index, frame, b.bbox, track_id)?;
+                    if let Some(a) = self.classify_blob(frame, b.bbox, track_id)? {
+                        self.job_votes += 1;
+                        self.out.classified = Some((b.bbox, a));
+                    }
                 }
                 (None, _) => {
                     self.last_blob = None;
@@ -352,6 +395,7 @@ impl<'m> PtzPipeline<'m> {
                 }
                 _ => self.last_blob = Some(blob.map(|b| b.bbox).unwrap_or_default()),
             }
+            self.finish_passing(t_s);
         }
         if let Job::Classify { track_id, .. } = self.sched.job() {
             let crossed = self.job_votes >= self.cfg.min_votes && self.blob_gone >= self.cfg.blob_gone_frames;
@@ -410,6 +454,23 @@ impl<'m> PtzPipeline<'m> {
                 }
             }
         }
+        for e in &omni.events {
+            match *e {
+                OmniEvent::EnteredRegion { track_id, .. } => {
+                    self.entered.insert(track_id);
+                }
+                OmniEvent::Lost { track_id, .. } => {
+                    self.entered.remove(&track_id);
+                    self.last_seen.remove(&track_id);
+                }
+                _ => {}
+            }
+        }
+        if self.entered.len() > omni.tracks.len() {
+            let live: BTreeSet<u64> = omni.tracks.iter().map(|t| t.id).collect();
+            self.entered.retain(|id| live.contains(id));
+            self.last_seen.retain(|id, _| live.contains(id));
+        }
         let before = self.job_seen;
         let ev = self.sched.on_omni(t_s, omni);
         self.push_schedule(ev);
@@ -422,6 +483,7 @@ impl<'m> PtzPipeline<'m> {
             }
             self.job_votes = 0;
             self.blob_gone = 0;
+            self.reaims = 0;
         }
     }
 
@@ -454,13 +516,77 @@ impl<'m> PtzPipeline<'m> {
         self.out.events.push(PtzEvent::PtzClassified { track_id, t_s, ptz_only: v.ptz_only_class(), hybrid, votes: v });
     }
 
-    fn classify_blob(&mut self, index: u64, frame: &BgrImage, bbox: Rect, track_id: u64) -> Result<(), PtzLoopError> {
-        let cv = |e: opencv::Error| PtzLoopError::OpenCv { frame: index, reason: e.message };
-        let gray = crate::video::gray_to_mat(&frame.to_gray()).map_err(cv)?;
+    /// Still frame of a classify job: matches the blobs to the tracks in view and classifies each
+    /// matched blob that lies wholly inside the frame. A blob two tracks claim (objects merged
+    /// in the view) is left alone: its box describes neither.
+    fn classify_in_view(&mut self, frame: &BgrImage, omni: &OmniFrame, job_track: u64) -> Result<(), PtzLoopError> {
+        let (w, h) = (frame.width as f64, frame.height as f64);
+        let Some(pose) = self.pose else { return Ok(()) };
+        let cands: Vec<(u64, Point2)> = omni
+            .tracks
+            .iter()
+            .filter(|t| t.id == job_track || self.entered.contains(&t.id))
+            .filter_map(|t| self.pixel_of_track(t, pose, w, h).map(|p| (t.id, p)))
+            .collect();
+        let blobs: Vec<Rect> = self.fg.blobs().iter().map(|b| b.bbox).collect();
+        let claims = associate(&cands, &blobs, self.cfg.assoc_margin);
+        let mut job_seen = None;
+        for (track_id, bi) in claims {
+            let b = blobs[bi];
+            self.last_seen.insert(track_id, self.frame);
+            if track_id == job_track {
+                job_seen = Some(b);
+            }
+            let e = self.cfg.edge_margin_px;
+            let inside = b.x >= e && b.y >= e && b.right() <= w - e && b.bottom() <= h - e;
+            if !inside {
+                continue;
+            }
+            if let (Some(a), true) = (self.classify_blob(frame, b, track_id)?, track_id == job_track) {
+                self.job_votes += 1;
+                self.out.classified = Some((b, a));
+            }
+        }
+        self.last_blob = job_seen;
+        if job_seen.is_some() {
+            self.blob_gone = 0;
+        } else {
+            self.blob_gone += 1;
+        }
+        Ok(())
+    }
+
+    /// Queued tracks that got enough votes while the PTZ served another job and have left the
+    /// view need no job of their own.
+    fn finish_passing(&mut self, t_s: f64) {
+        let job = self.sched.job().track_id();
+        for id in self.sched.classify_queue() {
+            let votes = self.votes.get(&id).map_or(0, |v| v.frames);
+            let gone = self.last_seen.get(&id).is_some_and(|&f| self.frame - f >= self.cfg.blob_gone_frames as u64);
+            if Some(id) != job && votes >= self.cfg.min_votes && gone {
+                let ev = self.sched.classified_in_passing(id, t_s);
+                self.push_schedule(ev);
+                self.finish_classify(id, t_s);
+            }
+        }
+    }
+
+    /// Where `track`'s omni position appears in a PTZ frame taken at `pose`: its pan/tilt from
+    /// the LUT, then the PTZ's pinhole model (image size, field of view at 1x, no roll).
+    fn pixel_of_track(&self, track: &OmniTrack, pose: PtzPose, w: f64, h: f64) -> Option<Point2> {
+        let Lookup::Reachable { pan_deg, tilt_deg, .. } = self.lut.lookup(track.centroid) else { return None };
+        pixel_of_direction(pose, pan_deg, tilt_deg, w, h, self.cfg.hfov_1x_deg)
+    }
+
+    /// Classifies one blob for `track_id` and adds its votes.
+    fn classify_blob(&mut self, frame: &BgrImage, bbox: Rect, track_id: u64) -> Result<Option<crate::classify::svm::PtzAnswer>, PtzLoopError> {
+        let windows = [PtzRoute::PedestrianMotorcycle.window(), PtzRoute::CarVan.window()];
+        let local = gray_crop(frame, bbox, &windows, &mut self.crop)?;
+        let gray = gray_mat(&self.crop)?;
         let hw = bbox.h / bbox.w.max(1e-9);
         let route = self.models.decider.route(hw);
-        let pm = self.models.pedestrian_motorcycle.predict(&self.ex.for_route(PtzRoute::PedestrianMotorcycle).extract_mat(&gray, bbox)?)?.0;
-        let cvan = self.models.car_van.predict(&self.ex.for_route(PtzRoute::CarVan).extract_mat(&gray, bbox)?)?.0;
+        let pm = self.models.pedestrian_motorcycle.predict(&self.ex.for_route(PtzRoute::PedestrianMotorcycle).extract_mat(&gray, local)?)?.0;
+        let cvan = self.models.car_van.predict(&self.ex.for_route(PtzRoute::CarVan).extract_mat(&gray, local)?)?.0;
         let ptz_only = if route == PtzRoute::CarVan { cvan } else { pm };
         let omni = self.omni_class.get(&track_id).copied();
         let hybrid_route = omni.map(PtzRoute::for_class);
@@ -471,9 +597,8 @@ impl<'m> PtzPipeline<'m> {
         v.ped_moto_svm[pm.index()] += 1;
         v.car_van_svm[cvan.index()] += 1;
         v.decider_car_van += (route == PtzRoute::CarVan) as u32;
-        self.job_votes += 1;
-        self.out.classified = Some((bbox, crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid }));
-        Ok(())
+        let answer = crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid };
+        Ok(Some(answer))
     }
 
     /// Pose for an omni point (LUT) at a zoom, if reachable.
@@ -492,6 +617,7 @@ impl<'m> PtzPipeline<'m> {
         let delay = &self.delay;
         let lead = match self.cfg.lead {
             LeadMode::Delay { .. } if following => LeadMode::Delay { extra_s: 0.0 },
+            LeadMode::Delay { extra_s } => LeadMode::Delay { extra_s: extra_s + self.entry_time_s(track, zoom) },
             other => other,
         };
         lead.aim(track.centroid, track.velocity, track.theta_deg, self.cfg.fps, |p| match self.lut.lookup(p) {
@@ -501,6 +627,38 @@ impl<'m> PtzPipeline<'m> {
             }
             Lookup::Unreachable => delay.predict_s(0.0),
         })
+    }
+
+    /// How long after MOG2 is ready the object should still need to reach the view centre, so
+    /// that it *enters* the still view after warm-up instead of standing in the first frame:
+    /// MOG2 takes that frame as background, and an object already in it leaves a ghost and shows
+    /// only its moving edges (blob fragments with the wrong H/W). Time for the object to move
+    /// half the field of view plus half its own extent, at its angular speed from the LUT;
+    /// warm-up included; capped by `classify_entry_max_s`.
+    fn entry_time_s(&self, track: &OmniTrack, zoom: f64) -> f64 {
+        let warmup_s = self.cfg.foreground.warmup_frames as f64 / self.cfg.fps;
+        let dir = |p: Point2| match self.lut.lookup(p) {
+            Lookup::Reachable { pan_deg, tilt_deg, .. } => Some((pan_deg, tilt_deg)),
+            Lookup::Unreachable => None,
+        };
+        let angle = |a: (f64, f64), b: (f64, f64)| angle_diff_deg(a.0, b.0).hypot(a.1 - b.1);
+        let (v, c) = (track.velocity, track.centroid);
+        let speed = v.x.hypot(v.y);
+        let horizon = 0.5 * self.cfg.fps; // omni frames
+        let (Some(d0), Some(d1)) = (dir(c), dir(Point2::new(c.x + v.x * horizon, c.y + v.y * horizon))) else { return warmup_s };
+        let omega = angle(d0, d1) / 0.5; // deg/s
+        if !(omega > 1e-3 && speed > 1e-9) {
+            return warmup_s;
+        }
+        // The object's half extent along its motion, from its omni box.
+        let (ux, uy) = (v.x / speed, v.y / speed);
+        let half = ux.abs() * track.bbox.w / 2.0 + uy.abs() * track.bbox.h / 2.0;
+        let half_obj = match (dir(Point2::new(c.x - ux * half, c.y - uy * half)), dir(Point2::new(c.x + ux * half, c.y + uy * half))) {
+            (Some(a), Some(b)) => angle(a, b) / 2.0,
+            _ => 0.0,
+        };
+        let half_fov = self.cfg.hfov_1x_deg / 2.0 / zoom.max(1.0);
+        warmup_s + ((half_fov + half_obj) / omega).min(self.cfg.classify_entry_max_s)
     }
 
     fn command(&mut self, t_s: f64, pose: PtzPose, driver: &mut dyn PtzDriver) -> bool {
@@ -517,7 +675,7 @@ impl<'m> PtzPipeline<'m> {
         }
     }
 
-    fn steer(&mut self, t_s: f64, omni: &OmniFrame, driver: &mut dyn PtzDriver) {
+    fn steer(&mut self, t_s: f64, omni: &OmniFrame, driver: &mut dyn PtzDriver, (w, h): (f64, f64)) {
         let job = self.sched.job();
         let track = job.track_id().and_then(|id| omni.tracks.iter().find(|t| t.id == id));
         match (job, track) {
@@ -530,7 +688,19 @@ impl<'m> PtzPipeline<'m> {
             }
             (Job::Classify { .. }, Some(tr)) => {
                 if self.aimed_for == Some(job) {
-                    return; // hold still
+                    // Hold still — unless, on the first still frame, the object already stands in
+                    // the view (the move took longer or the object came faster than predicted):
+                    // MOG2 would take it as background, so aim ahead once more.
+                    let settled = !self.was_moving && self.cmd.is_none();
+                    if !settled || self.checked_view || self.reaims >= self.cfg.classify_max_reaims {
+                        return;
+                    }
+                    self.checked_view = true;
+                    let in_view = self.pose.and_then(|pose| self.pixel_of_track(tr, pose, w, h)).is_some();
+                    if !in_view {
+                        return;
+                    }
+                    self.reaims += 1;
                 }
                 let zoom = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.classify_zoom_factor).max(1.0);
                 let p = self.aim_point(tr, zoom, false);
@@ -538,6 +708,7 @@ impl<'m> PtzPipeline<'m> {
                     if self.command(t_s, pose, driver) {
                         self.aimed_for = Some(job);
                         self.went_home = false;
+                        self.checked_view = false;
                     }
                 }
             }
@@ -560,5 +731,80 @@ impl<'m> PtzPipeline<'m> {
             }
             _ => {}
         }
+    }
+}
+
+/// Pixel of the direction (`pan_deg`, `tilt_deg`) in a `w` x `h` frame taken at `pose` (the
+/// inverse of [`crate::calib::pose_centring`]); `None` behind the camera or outside the frame.
+pub fn pixel_of_direction(pose: PtzPose, pan_deg: f64, tilt_deg: f64, w: f64, h: f64, hfov_1x_deg: f64) -> Option<Point2> {
+    let f = (w / 2.0) / (hfov_1x_deg.to_radians() / 2.0).tan() * pose.zoom;
+    let dir = |p: f64, t: f64| [t.cos() * p.cos(), -t.cos() * p.sin(), t.sin()];
+    let (p, t) = (pose.pan_deg.to_radians(), pose.tilt_deg.to_radians());
+    let fwd = dir(p, t);
+    let right = [-p.sin(), -p.cos(), 0.0];
+    let down = [fwd[1] * right[2] - fwd[2] * right[1], fwd[2] * right[0] - fwd[0] * right[2], fwd[0] * right[1] - fwd[1] * right[0]];
+    let d = dir(pan_deg.to_radians(), tilt_deg.to_radians());
+    let dot = |a: [f64; 3]| a[0] * d[0] + a[1] * d[1] + a[2] * d[2];
+    let z = dot(fwd);
+    if z <= 1e-6 {
+        return None;
+    }
+    let px = Point2::new(w / 2.0 + f * dot(right) / z, h / 2.0 + f * dot(down) / z);
+    (px.x >= 0.0 && px.y >= 0.0 && px.x < w && px.y < h).then_some(px)
+}
+
+/// Which blob each track claims: the blob whose box, grown by `margin` of its size, contains the
+/// track's point and whose centre is nearest (in box sizes). Blobs claimed by two or more tracks
+/// are dropped. Returns (track, blob index) pairs.
+pub fn associate(tracks: &[(u64, Point2)], blobs: &[Rect], margin: f64) -> Vec<(u64, usize)> {
+    let mut claims: Vec<(u64, usize)> = Vec::new();
+    for &(id, p) in tracks {
+        let best = blobs
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| {
+                let (mx, my) = (margin * b.w, margin * b.h);
+                p.x >= b.x - mx && p.x <= b.right() + mx && p.y >= b.y - my && p.y <= b.bottom() + my
+            })
+            .map(|(i, b)| {
+                let c = b.center();
+                (i, ((p.x - c.x) / b.w.max(1.0)).hypot((p.y - c.y) / b.h.max(1.0)))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((i, _)) = best {
+            claims.push((id, i));
+        }
+    }
+    let claimed_once = |i: usize| claims.iter().filter(|c| c.1 == i).count() == 1;
+    claims.iter().copied().filter(|c| claimed_once(c.1)).collect()
+}
+
+#[cfg(test)]
+mod assoc_tests {
+    use super::*;
+
+    #[test]
+    fn pixel_of_direction_inverts_the_installers_centring() {
+        let pose = PtzPose::new(-30.0, -20.0, 3.0);
+        for px in [Point2::new(100.0, 700.0), Point2::new(900.5, 20.0), Point2::new(512.0, 384.0)] {
+            let (pan, tilt) = crate::calib::pose_centring(pose, px, 1024, 768, 55.0);
+            let back = pixel_of_direction(pose, pan, tilt, 1024.0, 768.0, 55.0).unwrap();
+            assert!((back.x - px.x).abs() < 1e-6 && (back.y - px.y).abs() < 1e-6, "{px:?} → {back:?}");
+        }
+        // Behind the camera or outside the frame: none.
+        assert!(pixel_of_direction(pose, 150.0, -20.0, 1024.0, 768.0, 55.0).is_none());
+        assert!(pixel_of_direction(pose, -10.0, -20.0, 1024.0, 768.0, 55.0).is_none());
+    }
+
+    #[test]
+    fn association_takes_the_nearest_blob_and_drops_shared_ones() {
+        let blobs = [Rect::new(100.0, 100.0, 50.0, 100.0), Rect::new(400.0, 100.0, 50.0, 100.0)];
+        // Track 1 inside blob 0, track 2 just beside blob 1 (within the margin), track 3 far away.
+        let t = [(1, Point2::new(120.0, 150.0)), (2, Point2::new(460.0, 150.0)), (3, Point2::new(800.0, 600.0))];
+        assert_eq!(associate(&t, &blobs, 0.5), vec![(1, 0), (2, 1)]);
+        assert_eq!(associate(&t, &blobs, 0.0), vec![(1, 0)]);
+        // Two tracks in one blob (merged objects): neither gets it.
+        let t = [(1, Point2::new(110.0, 150.0)), (2, Point2::new(140.0, 150.0))];
+        assert!(associate(&t, &blobs, 0.5).is_empty());
     }
 }

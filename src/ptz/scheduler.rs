@@ -194,6 +194,17 @@ impl Scheduler {
         ev
     }
 
+    /// A queued track was classified while the PTZ served another job (it crossed the same
+    /// view): it leaves the queue without a job of its own.
+    pub fn classified_in_passing(&mut self, track_id: u64, t_s: f64) -> Vec<ScheduleEvent> {
+        let mut ev = Vec::new();
+        if let Some(pos) = self.classify_queue.iter().position(|p| p.track_id == track_id) {
+            self.classify_queue.remove(pos);
+            ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id, t_s, reason: "classified in passing while the PTZ served another object" });
+        }
+        ev
+    }
+
     /// Ingests one omni frame (its events and live tracks) at time `t_s`.
     pub fn on_omni(&mut self, t_s: f64, frame: &OmniFrame) -> Vec<ScheduleEvent> {
         let mut ev = Vec::new();
