@@ -215,13 +215,6 @@ pub fn evaluate_hybrid(
             pixel_of_direction(pose?, pan_deg, tilt_deg, pw, ph, hfov)
         };
         diag.frame(&out, ptz.scheduler().job(), moving, sim, pw, ph, &predicted);
-        if let (Ok(dbg), Some(tid)) = (std::env::var("HYDBG"), ptz.scheduler().job().track_id()) {
-            if dbg == tid.to_string() {
-                let bl: Vec<String> = ptz.blobs().iter().map(|b| format!("{:.0},{:.0},{:.0},{:.0}", b.bbox.x, b.bbox.y, b.bbox.w, b.bbox.h)).collect();
-                let tb: Vec<String> = sim.truth().objects.iter().filter_map(|o| o.ptz_bbox.map(|b| format!("{}:{}:{:.0},{:.0},{:.0},{:.0}", o.id, o.class.name(), b.x, b.y, b.w, b.h))).collect();
-                eprintln!("t={:.2} moving={moving} pose={:?} pred={:?} blobs=[{}] truth=[{}] cls={:?}", sim.time_s(), driver_pose, predicted(tid), bl.join(" "), tb.join(" "), out.classified.map(|c| c.1.hw));
-            }
-        }
         if let Job::Follow { track_id, .. } = ptz.scheduler().job() {
             let boxes = sim.truth().objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();
             follow_frames.push(FollowFrame { track: track_id, boxes });
