@@ -208,6 +208,11 @@ fn dashboard_in_headless_chromium() {
         let first = wd.element_png(css);
         wait_for(&format!("{css} to change"), 30, || (wd.element_png(css) != first).then_some(()));
     }
+    // The simulated omni camera is up: no "camera down" pill, the health panel says "up".
+    wait_for("the omni camera shown as up", 20, || {
+        let v = wd.script("return [document.getElementById('top-camera').hidden, document.getElementById('health-omni').textContent]");
+        (v[0] == json!(true) && v[1].as_str().is_some_and(|t| t.contains("cameraup") || t.contains("camera up"))).then_some(())
+    });
     let frame0 = wd.script("return document.getElementById('omni-frame').textContent");
     wait_for("the omni frame counter to advance", 30, || {
         (wd.script("return document.getElementById('omni-frame').textContent") != frame0).then_some(())

@@ -191,6 +191,8 @@ impl CameraState {
 pub struct CameraHealth {
     /// [`FrameSource::describe`].
     pub source: String,
+    /// Flattened: `{"state": "up", …}` / `{"state": "down", "reason": …}` beside the counters.
+    #[serde(flatten)]
     pub state: CameraState,
     /// Times a network camera came back after it had delivered before.
     pub reconnects: u64,
@@ -332,6 +334,16 @@ impl Shaper {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The dashboard reads `camera.state` as a word and the reason beside it.
+    #[test]
+    fn camera_health_json_is_flat() {
+        let up = CameraHealth { state: CameraState::Up, ..Default::default() };
+        assert_eq!(serde_json::to_value(&up).unwrap()["state"], "up");
+        let down = CameraHealth { state: CameraState::Down { reason: "stalled".into() }, ..Default::default() };
+        let v = serde_json::to_value(&down).unwrap();
+        assert_eq!((v["state"].as_str(), v["reason"].as_str()), (Some("down"), Some("stalled")));
+    }
 
     #[test]
     fn specs_parse_and_urls_are_masked() {
