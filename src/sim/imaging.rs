@@ -146,9 +146,93 @@ pub fn motion_blur(src: &[u8], width: usize, height: usize, maps: &[Matrix3<f64>
     }
 }
 
+/// [`motion_blur`] of a long blur at half resolution: a frame blurred over ≥ 9 px cannot show
+/// detail finer than 2 px, so the blur runs on a 2x2-averaged copy (a quarter of the samples, the
+/// stage that dominates a moving PTZ frame) and the result is brought back to full size
+/// bilinearly. `maps` are full-resolution homographies; `half` and `tmp` are scratch buffers.
+/// Needs even `width` and `height`.
+pub fn motion_blur_half(
+    src: &[u8],
+    width: usize,
+    height: usize,
+    passes: &[&[Matrix3<f64>]],
+    half: &mut Vec<u8>,
+    tmp: &mut Vec<u8>,
+    dst: &mut [u8],
+) {
+    debug_assert!(width % 2 == 0 && height % 2 == 0);
+    let (hw, hh) = (width / 2, height / 2);
+    half.resize(3 * hw * hh, 0);
+    tmp.resize(3 * hw * hh, 0);
+    for j in 0..hh {
+        let (r0, r1) = (&src[3 * (2 * j) * width..3 * (2 * j + 1) * width], &src[3 * (2 * j + 1) * width..3 * (2 * j + 2) * width]);
+        let out = &mut half[3 * j * hw..3 * (j + 1) * hw];
+        for (i, o) in out.chunks_exact_mut(3).enumerate() {
+            let (p, q) = (6 * i, 6 * i + 3);
+            for c in 0..3 {
+                let sum = u32::from(r0[p + c]) + u32::from(r0[q + c]) + u32::from(r1[p + c]) + u32::from(r1[q + c]);
+                o[c] = ((sum + 2) / 4) as u8;
+            }
+        }
+    }
+    // Continuous pixel coordinates halve: H' = S·H·S⁻¹ with S = diag(½, ½, 1).
+    let s = Matrix3::new(0.5, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0);
+    let s_inv = Matrix3::new(2.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0);
+    for pass in passes {
+        let scaled: Vec<Matrix3<f64>> = pass.iter().map(|m| s * m * s_inv).collect();
+        motion_blur(half, hw, hh, &scaled, tmp);
+        std::mem::swap(half, tmp);
+    }
+    // Bilinear 2x: full pixel 2i sits at half coordinate i − ¼, 2i + 1 at i + ¼ (weights ¼, ¾),
+    // separably: the two half rows into `vrow` (weights × 4), then along the row (× 4 again).
+    let mut vrow = vec![0u16; 3 * hw];
+    for y in 0..height {
+        let j = y / 2;
+        let (ja, jb, wa, wb) = if y % 2 == 0 { (j.saturating_sub(1), j, 1u16, 3u16) } else { (j, (j + 1).min(hh - 1), 3, 1) };
+        let (ra, rb) = (&half[3 * ja * hw..3 * (ja + 1) * hw], &half[3 * jb * hw..3 * (jb + 1) * hw]);
+        for ((v, a), b) in vrow.iter_mut().zip(ra).zip(rb) {
+            *v = wa * u16::from(*a) + wb * u16::from(*b);
+        }
+        let out = &mut dst[3 * y * width..3 * (y + 1) * width];
+        for i in 0..hw {
+            let (l, r) = (3 * i.saturating_sub(1), 3 * (i + 1).min(hw - 1));
+            let m = 3 * i;
+            for c in 0..3 {
+                let (vl, vm, vr) = (u32::from(vrow[l + c]), u32::from(vrow[m + c]), u32::from(vrow[r + c]));
+                out[6 * i + c] = ((vl + 3 * vm + 8) / 16) as u8;
+                out[6 * i + 3 + c] = ((3 * vm + vr + 8) / 16) as u8;
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A long horizontal blur at half resolution matches the full-resolution blur closely.
+    #[test]
+    fn half_resolution_blur_matches_the_full_one_for_long_blurs() {
+        let (w, h) = (160, 100);
+        let mut src = vec![0u8; 3 * w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let v = if (x / 20 + y / 25) % 2 == 0 { 200 } else { 40 };
+                src[3 * (y * w + x)..3 * (y * w + x) + 3].copy_from_slice(&[v, (x * 255 / w) as u8, (y * 2) as u8]);
+            }
+        }
+        let shift = |dx: f64| Matrix3::new(1.0, 0.0, dx, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+        let p0: Vec<Matrix3<f64>> = (0..6).map(|k| shift(-12.0 + 4.0 * k as f64 + 2.0)).collect();
+        let p1: Vec<Matrix3<f64>> = (0..6).map(|k| shift(-2.0 + 0.667 * k as f64 + 0.33)).collect();
+        let (mut a, mut b) = (vec![0u8; src.len()], vec![0u8; src.len()]);
+        motion_blur(&src, w, h, &p0, &mut a);
+        motion_blur(&a, w, h, &p1, &mut b);
+        let (mut half, mut tmp, mut c) = (Vec::new(), Vec::new(), vec![0u8; src.len()]);
+        motion_blur_half(&src, w, h, &[&p0, &p1], &mut half, &mut tmp, &mut c);
+        let mad = b.iter().zip(&c).map(|(x, y)| (i32::from(*x) - i32::from(*y)).abs()).sum::<i32>() as f64 / b.len() as f64;
+        assert!(mad < 3.0, "mean abs difference {mad}");
+        assert_ne!(c, src, "blurred");
+    }
 
     #[test]
     fn noise_has_the_asked_sigma_and_is_reproducible() {

@@ -82,6 +82,8 @@ pub struct Simulator {
     ptz_bg_pose: Option<(PtzPose, usize)>,
     /// Outputs of the motion-blur passes.
     ptz_blur: [Vec<u8>; 2],
+    /// Scratch of the half-resolution blur.
+    ptz_blur_half: [Vec<u8>; 2],
     sensor: Sensor,
     frame: u64,
     omni_stats: Option<(u64, Vec<ObjStats>)>,
@@ -155,6 +157,7 @@ impl Simulator {
             ptz_layer,
             ptz_bg_pose: None,
             ptz_blur: [Vec::new(), Vec::new()],
+            ptz_blur_half: [Vec::new(), Vec::new()],
             sensor,
             frame: 0,
             omni_stats: None,
@@ -240,6 +243,12 @@ impl Simulator {
             [p0] => {
                 imaging::motion_blur(&self.ptz_layer.colour, w, h, p0, b0);
                 b0
+            }
+            // Blurred over ≥ 9 px (two passes): at half resolution, see `motion_blur_half`.
+            [p0, p1, ..] if w % 2 == 0 && h % 2 == 0 => {
+                let [half, tmp] = &mut self.ptz_blur_half;
+                imaging::motion_blur_half(&self.ptz_layer.colour, w, h, &[p0, p1], half, tmp, b1);
+                b1
             }
             [p0, p1, ..] => {
                 imaging::motion_blur(&self.ptz_layer.colour, w, h, p0, b0);
