@@ -13,6 +13,7 @@ use hybridcam::lockstep::dataset::{extract_omni_samples, ExtractParams};
 use hybridcam::classify::svm::PtzClassifier;
 use hybridcam::lockstep::hybrid_eval::{evaluate_hybrid, HybridEvalParams, HybridEvalReport};
 use hybridcam::lockstep::omni_eval::{evaluate_omni, OmniEvalParams, OmniEvalReport};
+use hybridcam::lockstep::report::{write_report, EvalReportPage, LeadRun, MatrixSection};
 use hybridcam::mapping::lut::Lut;
 use hybridcam::omni::abl::{AblMode, AblParams};
 use hybridcam::omni::bench::{run as bench_run, BenchOptions};
@@ -248,6 +249,37 @@ pub struct HybridArgs {
     /// Do not zoom while following.
     #[arg(long)]
     pub no_follow_zoom: bool,
+    /// Write every following frame (pose, command, the target's true PTZ box) to this CSV file.
+    #[arg(long)]
+    pub follow_trace: Option<PathBuf>,
+    /// Also write DIR/index.html (confusion matrices; with --target-class the follow figures of
+    /// every lead law, each from its own run on the same seed) and DIR/eval.json.
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
+}
+
+/// The lead laws in the report's order.
+const LEADS: [&str; 3] = ["paper", "delay", "none"];
+
+/// `--follow-trace`: one CSV line per following frame (empty fields where a value is missing).
+fn write_follow_trace(path: &Path, rows: &[hybridcam::lockstep::hybrid_eval::FollowTraceRow]) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
+    let mut s = String::from("t_s,job_s,track,object,box_x,box_y,box_w,box_h,on_target,omni_object,cx,cy,vx,vy,pan,tilt,zoom,moving,cmd_pan,cmd_tilt,cmd_zoom\n");
+    for r in rows {
+        let b = r.ptz_box;
+        let _ = writeln!(
+            s,
+            "{:.3},{:.3},{},{},{},{},{},{},{},{},{:.2},{:.2},{:.3},{:.3},{},{},{},{},{},{},{}",
+            r.t_s, r.job_s, r.track, r.object.map_or(String::new(), |o| o.to_string()),
+            opt(b.map(|b| b.x)), opt(b.map(|b| b.y)), opt(b.map(|b| b.w)), opt(b.map(|b| b.h)),
+            r.on_target as u8, r.omni_object.map_or(String::new(), |o| o.to_string()), r.track_centroid.x, r.track_centroid.y, r.track_velocity.x, r.track_velocity.y,
+            opt(r.pose.map(|p| p.pan_deg)), opt(r.pose.map(|p| p.tilt_deg)), opt(r.pose.map(|p| p.zoom)), r.moving as u8,
+            opt(r.target.map(|p| p.pan_deg)), opt(r.target.map(|p| p.tilt_deg)), opt(r.target.map(|p| p.zoom)),
+        );
+    }
+    ensure_parent(path)?;
+    std::fs::write(path, s).map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))
 }
 
 /// `hybridcam eval --json`. The omni keys are those of the omni-only evaluation; `ptz_only`,
@@ -310,16 +342,35 @@ pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bo
         bar.set_length(n);
         bar.set_position(i);
     };
+    let mut lead_runs = Vec::new();
     let (r, h): (OmniEvalReport, Option<HybridEvalReport>) = if ptz_side {
         let lut = Lut::load(&lut_path)?;
         let models = PtzClassifier::load_dir(&models_path)?;
         let hp = HybridEvalParams { omni: params, lead, target_class: hybrid.target_class, follow_zoom: !hybrid.no_follow_zoom, ..Default::default() };
-        let h = evaluate_hybrid(sc, &model, None, &lut, &models, &hp, tick)?;
+        let h = evaluate_hybrid(sc.clone(), &model, None, &lut, &models, &hp, tick)?;
+        if let (Some(_), Some(f)) = (&hybrid.report, h.follow) {
+            // The lead comparison: the other laws on the same seed and seconds.
+            for name in LEADS {
+                let follow = if name == hybrid.lead {
+                    f
+                } else {
+                    eprintln!("report: following with --lead {name}");
+                    let hp = HybridEvalParams { lead: hybridcam::lockstep::hybrid_eval::lead_by_name(name)?, ..hp };
+                    let other = evaluate_hybrid(sc.clone(), &model, None, &lut, &models, &hp, tick)?;
+                    other.follow.context("a follow run without follow figures")?
+                };
+                lead_runs.push(LeadRun { lead: name.to_string(), follow });
+            }
+        }
         (h.omni.clone(), Some(h))
     } else {
         (evaluate_omni(sc, &model, None, &params, tick)?, None)
     };
     bar.finish_and_clear();
+    if let (Some(path), Some(h)) = (&hybrid.follow_trace, &h) {
+        write_follow_trace(path, &h.follow_trace)?;
+        eprintln!("wrote {} ({} following frames)", path.display(), h.follow_trace.len());
+    }
     let mut timing = json!({ "omni_ms_per_frame": r.omni_ms_per_frame, "frames": r.frames });
     if let Some(h) = &h {
         timing["ptz_ms_per_frame"] = json!(h.ptz_ms_per_frame);
@@ -341,6 +392,29 @@ pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bo
         follow: h.as_ref().and_then(|h| h.follow).map(|f| json!(f)),
         lead: h.as_ref().map(|_| hybrid.lead.clone()),
     };
+    if let Some(dir) = &hybrid.report {
+        let mut json = serde_json::to_value(&out)?;
+        if !lead_runs.is_empty() {
+            json["lead_comparison"] = json!(lead_runs);
+        }
+        let section = |title: &str, report: &hybridcam::eval::confusion::ConfusionReport, wrong_svm| MatrixSection { title: title.into(), report: report.clone(), wrong_svm };
+        let mut matrices = vec![section("omni", &r.classification, None)];
+        if let Some(h) = &h {
+            matrices.push(section("PTZ-only", &h.ptz_only.classification, Some(h.ptz_only.wrong_svm)));
+            matrices.push(section("hybrid", &h.hybrid.classification, Some(h.hybrid.wrong_svm)));
+        }
+        let page = EvalReportPage {
+            scenario: out.scenario.clone(),
+            seed,
+            seconds,
+            target_class: hybrid.target_class.filter(|_| h.is_some()),
+            follow_zoom: !hybrid.no_follow_zoom,
+            matrices,
+            leads: lead_runs,
+        };
+        let html = write_report(dir, &page, &json)?;
+        eprintln!("wrote {}", html.display());
+    }
     if json_out {
         println!("{}", serde_json::to_string(&out)?);
     } else {

@@ -22,9 +22,9 @@ use crate::classify::knn::KnnModel;
 use crate::classify::svm::{PtzClassifier, PtzRoute};
 use crate::clock::SimClock;
 use crate::driver::sim::SimPtzDriver;
-use crate::driver::PtzDriver;
+use crate::driver::{PtzDriver, PtzPose};
 use crate::eval::confusion::{ConfusionMatrix, ConfusionReport};
-use crate::geom::Rect;
+use crate::geom::{Point2, Rect};
 use crate::image::BgrImage;
 use crate::mapping::lead::LeadMode;
 use crate::mapping::lut::Lut;
@@ -90,6 +90,15 @@ pub struct FollowReport {
     pub unmatched_frames: u64,
     /// Distinct tracks followed.
     pub targets: u64,
+    /// Diagnosis, not the figure above: frames of each follow job before its target was first on
+    /// target (the slew from wherever the camera was), and the on-target ratio without them.
+    pub acquisition_frames: u64,
+    pub on_target_ratio_after_acquisition: f64,
+    /// Frames whose followed track was on another object than its target (an omni identity
+    /// switch: the PTZ follows the track, the score its object), and the on-target ratio when
+    /// each frame's target is the object the track is on in that frame.
+    pub identity_switch_frames: u64,
+    pub on_target_ratio_current_object: f64,
 }
 
 /// Per object: the three answers.
@@ -111,6 +120,9 @@ pub struct HybridEvalReport {
     pub ptz_only: RouteScore,
     pub hybrid: RouteScore,
     pub follow: Option<FollowReport>,
+    /// Every following frame (`eval --follow-trace`); not in the JSON.
+    #[serde(skip)]
+    pub follow_trace: Vec<FollowTraceRow>,
     pub lead: LeadMode,
     /// Mean wall time of the PTZ loop per frame (rendering excluded), ms.
     pub ptz_ms_per_frame: f64,
@@ -118,10 +130,46 @@ pub struct HybridEvalReport {
     pub per_object: Vec<HybridObject>,
 }
 
-/// One following frame: the followed track and the true PTZ boxes in view.
+/// A followed track overlapping a ground-truth object's omni box by at least this IoU is on it.
+pub const FOLLOW_MATCH_IOU: f64 = 0.3;
+
+/// One following frame: the followed track and the true PTZ boxes in view, plus what the camera
+/// did (for [`FollowTraceRow`]).
 struct FollowFrame {
+    t_s: f64,
+    since_s: f64,
     track: u64,
     boxes: Vec<(u64, Rect)>,
+    /// The GT object whose omni box overlaps the followed track's box most this frame.
+    omni_match: Option<u64>,
+    track_centroid: Point2,
+    track_velocity: Point2,
+    pose: Option<PtzPose>,
+    moving: bool,
+    target: Option<PtzPose>,
+}
+
+/// One following frame as written by `hybridcam eval --follow-trace` (diagnosis of misses).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FollowTraceRow {
+    pub t_s: f64,
+    /// Seconds since this follow job started.
+    pub job_s: f64,
+    pub track: u64,
+    /// The scored target object (`None`: unmatched track, a miss).
+    pub object: Option<u64>,
+    /// Its true PTZ box (`None`: not in the PTZ frame).
+    pub ptz_box: Option<Rect>,
+    pub on_target: bool,
+    /// The object the followed track's omni box overlaps most this frame (differs from `object`
+    /// after an omni identity switch).
+    pub omni_object: Option<u64>,
+    pub track_centroid: Point2,
+    pub track_velocity: Point2,
+    pub pose: Option<PtzPose>,
+    pub moving: bool,
+    /// The pose last commanded.
+    pub target: Option<PtzPose>,
 }
 
 /// Runs omni and PTZ loops over `params.omni.seconds` of `scenario` and scores both (module docs).
@@ -164,6 +212,7 @@ pub fn evaluate_hybrid(
     let omni_report = evaluate_omni_with(sim, knn, omni, &params.omni, progress, |sim, omni_out| {
         clock.set(sim.time_s());
         let status = driver.status();
+        let (pose, moving) = status.as_ref().map_or((None, true), |s| (Some(s.pose), s.moving));
         let (open, close) = {
             let mut m = mech.lock().map_err(|_| LockstepError::Invalid { what: "PTZ mechanics", reason: "lock poisoned".into() })?;
             sim.exposure_poses(&mut m)
@@ -173,20 +222,44 @@ pub fn evaluate_hybrid(
         ptz.process(sim.time_s(), omni_out, &frame, status, &mut driver as &mut dyn PtzDriver)?;
         busy += t0.elapsed();
         n += 1;
-        if let Job::Follow { track_id, .. } = ptz.scheduler().job() {
-            let boxes = sim.truth().objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();
-            follow_frames.push(FollowFrame { track: track_id, boxes });
+        if let Job::Follow { track_id, since_s } = ptz.scheduler().job() {
+            let truth = sim.truth();
+            let boxes = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();
+            let track = omni_out.tracks.iter().find(|t| t.id == track_id);
+            let omni_match = track.and_then(|t| {
+                let best = truth.objects.iter().filter_map(|o| o.omni_bbox.map(|b| (o.id as u64, b.iou(&t.bbox)))).max_by(|a, b| a.1.total_cmp(&b.1));
+                best.filter(|(_, iou)| *iou >= FOLLOW_MATCH_IOU).map(|(id, _)| id)
+            });
+            follow_frames.push(FollowFrame {
+                t_s: sim.time_s(),
+                since_s,
+                track: track_id,
+                boxes,
+                omni_match,
+                track_centroid: track.map_or_else(|| Point2::new(f64::NAN, f64::NAN), |t| t.centroid),
+                track_velocity: track.map_or_else(|| Point2::new(f64::NAN, f64::NAN), |t| t.velocity),
+                pose,
+                moving,
+                target: ptz.state().target,
+            });
         }
         Ok(())
     })?;
     let votes = ptz.votes();
     let (per_object, ptz_only, hybrid) = score_routes(&omni_report, votes);
-    let follow = params.target_class.map(|_| score_follow(&omni_report, &follow_frames, pw, ph));
+    let (follow, follow_trace) = match params.target_class {
+        Some(_) => {
+            let (r, t) = score_follow(&omni_report, &follow_frames, pw, ph);
+            (Some(r), t)
+        }
+        None => (None, Vec::new()),
+    };
     Ok(HybridEvalReport {
         omni: omni_report,
         ptz_only,
         hybrid,
         follow,
+        follow_trace,
         lead: params.lead,
         ptz_ms_per_frame: busy.as_secs_f64() * 1e3 / n.max(1) as f64,
         per_object,
@@ -228,39 +301,95 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>) -> (Vec<
     )
 }
 
-fn score_follow(omni: &OmniEvalReport, frames: &[FollowFrame], w: f64, h: f64) -> FollowReport {
-    // Track → object: the object omni scoring matched to it (lowest id if several).
+/// The object each followed track followed: the one omni scoring matched to it or, for a track
+/// omni scoring gave to no object (a second fragment of an object's track), the object its omni
+/// box overlapped in most of its following frames. Tracks on no object stay unmatched (misses).
+fn follow_targets(omni: &OmniEvalReport, frames: &[FollowFrame]) -> BTreeMap<u64, u64> {
     let mut object_of: BTreeMap<u64, u64> = BTreeMap::new();
     for o in &omni.per_object {
         if let Some(t) = o.track {
             object_of.entry(t).or_insert(o.id);
         }
     }
-    let (mut on, mut visible, mut unmatched, mut fill) = (0u64, 0u64, 0u64, 0.0);
-    let mut targets: Vec<u64> = frames.iter().map(|f| f.track).collect();
-    targets.dedup();
-    targets.sort_unstable();
-    targets.dedup();
-    for f in frames {
-        let Some(&obj) = object_of.get(&f.track) else {
-            unmatched += 1;
-            continue;
-        };
-        let Some(&(_, b)) = f.boxes.iter().find(|(id, _)| *id == obj) else { continue };
-        visible += 1;
-        fill += (b.h / h).min(1.0);
-        let c = b.center();
-        if (c.x - w / 2.0).abs() <= w / 4.0 && (c.y - h / 2.0).abs() <= h / 4.0 {
-            on += 1;
+    let mut overlap: BTreeMap<u64, BTreeMap<u64, u64>> = BTreeMap::new();
+    for f in frames.iter().filter(|f| !object_of.contains_key(&f.track)) {
+        if let Some(o) = f.omni_match {
+            *overlap.entry(f.track).or_default().entry(o).or_default() += 1;
         }
     }
+    for (track, counts) in overlap {
+        if let Some((&obj, _)) = counts.iter().max_by_key(|(id, n)| (**n, std::cmp::Reverse(**id))) {
+            object_of.insert(track, obj);
+        }
+    }
+    object_of
+}
+
+/// Middle half of a `w` x `h` frame, both axes.
+fn in_middle_half(b: &Rect, w: f64, h: f64) -> bool {
+    let c = b.center();
+    (c.x - w / 2.0).abs() <= w / 4.0 && (c.y - h / 2.0).abs() <= h / 4.0
+}
+
+fn score_follow(omni: &OmniEvalReport, frames: &[FollowFrame], w: f64, h: f64) -> (FollowReport, Vec<FollowTraceRow>) {
+    let object_of = follow_targets(omni, frames);
+    let (mut on, mut visible, mut unmatched, mut fill) = (0u64, 0u64, 0u64, 0.0);
+    let (mut acquiring, mut acquisition, mut switched, mut on_current) = (true, 0u64, 0u64, 0u64);
+    let mut job = None;
+    let mut targets: Vec<u64> = frames.iter().map(|f| f.track).collect();
+    targets.sort_unstable();
+    targets.dedup();
+    let mut trace = Vec::with_capacity(frames.len());
+    for f in frames {
+        let object = object_of.get(&f.track).copied();
+        let ptz_box = object.and_then(|obj| f.boxes.iter().find(|(id, _)| *id == obj).map(|&(_, b)| b));
+        let on_target = ptz_box.is_some_and(|b| in_middle_half(&b, w, h));
+        if job != Some((f.track, f.since_s)) {
+            job = Some((f.track, f.since_s));
+            acquiring = true;
+        }
+        acquiring &= !on_target;
+        acquisition += acquiring as u64;
+        let current = f.omni_match.or(object);
+        switched += (f.omni_match.is_some() && f.omni_match != object) as u64;
+        on_current += current.and_then(|c| f.boxes.iter().find(|(id, _)| *id == c)).is_some_and(|(_, b)| in_middle_half(b, w, h)) as u64;
+        match (object, ptz_box) {
+            (None, _) => unmatched += 1,
+            (Some(_), Some(b)) => {
+                visible += 1;
+                fill += (b.h / h).min(1.0);
+                on += on_target as u64;
+            }
+            (Some(_), None) => {}
+        }
+        trace.push(FollowTraceRow {
+            t_s: f.t_s,
+            job_s: f.t_s - f.since_s,
+            track: f.track,
+            object,
+            ptz_box,
+            on_target,
+            omni_object: f.omni_match,
+            track_centroid: f.track_centroid,
+            track_velocity: f.track_velocity,
+            pose: f.pose,
+            moving: f.moving,
+            target: f.target,
+        });
+    }
     let n = frames.len() as u64;
-    FollowReport {
+    let ratio = |a: u64, b: u64| if b == 0 { 0.0 } else { a as f64 / b as f64 };
+    let report = FollowReport {
         frames: n,
-        on_target_ratio: if n == 0 { 0.0 } else { on as f64 / n as f64 },
+        on_target_ratio: ratio(on, n),
         mean_fill: if visible == 0 { 0.0 } else { fill / visible as f64 },
         visible_frames: visible,
         unmatched_frames: unmatched,
         targets: targets.len() as u64,
-    }
+        acquisition_frames: acquisition,
+        on_target_ratio_after_acquisition: ratio(on, n - acquisition),
+        identity_switch_frames: switched,
+        on_target_ratio_current_object: ratio(on_current, n),
+    };
+    (report, trace)
 }

@@ -9,6 +9,7 @@ pub mod dataset;
 pub mod hybrid_eval;
 pub mod omni_eval;
 pub mod ptz_dataset;
+pub mod report;
 
 use crate::omni::pipeline::OmniConfig;
 use crate::sim::{SimError, Simulator};

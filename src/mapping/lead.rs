@@ -67,6 +67,11 @@ impl LeadMode {
 /// Learns how long the PTZ takes from command to settled: `t = latency + distance / speed`, with
 /// `distance` the largest of |Δpan| and |Δtilt| in degrees, fitted by least squares over the moves
 /// it has seen. Until it has seen two moves of different length it uses the prior it was built with.
+///
+/// It also learns the *response latency* (command to the first reported motion), which is what a
+/// camera that is already moving with its target pays per command: the intercept of the settle
+/// fit also holds the acceleration and braking of a move from rest, which a followed target's
+/// steady re-commands do not repeat ([`DelayEstimator::follow_horizon_s`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DelayEstimator {
     prior_latency_s: f64,
@@ -77,11 +82,41 @@ pub struct DelayEstimator {
     st: f64,
     sdd: f64,
     sdt: f64,
+    /// Response latencies seen (count, sum).
+    nr: f64,
+    sr: f64,
 }
 
 impl DelayEstimator {
     pub fn new(prior_latency_s: f64, prior_speed_deg_s: f64) -> Self {
-        Self { prior_latency_s, prior_s_per_deg: 1.0 / prior_speed_deg_s.max(1e-6), n: 0.0, sd: 0.0, st: 0.0, sdd: 0.0, sdt: 0.0 }
+        Self { prior_latency_s, prior_s_per_deg: 1.0 / prior_speed_deg_s.max(1e-6), n: 0.0, sd: 0.0, st: 0.0, sdd: 0.0, sdt: 0.0, nr: 0.0, sr: 0.0 }
+    }
+
+    /// Records one observed response: seconds from a command (sent at rest) to the first motion.
+    pub fn observe_response(&mut self, latency_s: f64) {
+        if latency_s.is_finite() && latency_s >= 0.0 {
+            self.nr += 1.0;
+            self.sr += latency_s;
+        }
+    }
+
+    pub fn responses_seen(&self) -> usize {
+        self.nr as usize
+    }
+
+    /// Mean response latency seen; before any, the settle fit's intercept (an upper bound).
+    pub fn response_latency_s(&self) -> f64 {
+        if self.nr >= 1.0 {
+            self.sr / self.nr
+        } else {
+            self.coefficients().0
+        }
+    }
+
+    /// How far ahead to predict a followed target when re-commanding a camera `distance_deg` away
+    /// from the aim: the response latency plus the travel time of the gap at the fitted speed.
+    pub fn follow_horizon_s(&self, distance_deg: f64) -> f64 {
+        self.response_latency_s() + self.coefficients().1 * distance_deg.abs()
     }
 
     /// Records one observed move: its angular distance and the seconds from command to settled.
@@ -159,5 +194,21 @@ mod tests {
         assert!((a - 0.15).abs() < 1e-9 && (b - 1.0 / 120.0).abs() < 1e-9, "{a} {b}");
         e.observe(f64::NAN, 1.0);
         assert_eq!(e.moves_seen(), 4);
+    }
+
+    #[test]
+    fn follow_horizon_uses_the_response_latency_once_seen() {
+        let mut e = DelayEstimator::new(0.5, 50.0);
+        for d in [5.0, 40.0] {
+            e.observe(d, 0.35 + d / 100.0);
+        }
+        // No response seen yet: the settle intercept stands in.
+        assert!((e.follow_horizon_s(10.0) - (0.35 + 0.1)).abs() < 1e-9);
+        e.observe_response(0.14);
+        e.observe_response(0.16);
+        e.observe_response(-1.0);
+        assert_eq!(e.responses_seen(), 2);
+        assert!((e.follow_horizon_s(10.0) - (0.15 + 0.1)).abs() < 1e-9, "{}", e.follow_horizon_s(10.0));
+        assert!((e.follow_horizon_s(-10.0) - e.follow_horizon_s(10.0)).abs() < 1e-12);
     }
 }

@@ -69,8 +69,14 @@ pub struct PtzLoopConfig {
     /// Follow jobs zoom to this fraction of the zoom law: the law frames the object tightly, and a
     /// tight frame loses the target at the first prediction error of a slow camera.
     pub follow_zoom_factor: f64,
-    /// Follow re-commands when the target moved more than this fraction of the half field of view.
-    pub follow_deadband: f64,
+    /// Follow re-commands at this cadence, seconds (a steady stream of small corrections keeps a
+    /// moving camera moving; see the module docs).
+    pub follow_command_interval_s: f64,
+    /// Weight of each new track velocity in the follow job's running mean (1: no smoothing).
+    pub follow_velocity_smoothing: f64,
+    /// The follow zoom changes only when the zoom law's value differs from the held one by more
+    /// than this fraction (the omni box area is noisy; every zoom change costs sharpness).
+    pub follow_zoom_hysteresis: f64,
     /// A classify job ends once it has this many votes and the blob is gone...
     pub min_votes: u32,
     /// ...for this many still frames, or when it reaches `max_votes`.
@@ -95,7 +101,9 @@ impl Default for PtzLoopConfig {
             follow_zoom: true,
             classify_zoom_factor: 0.35,
             follow_zoom_factor: 0.5,
-            follow_deadband: 0.15,
+            follow_command_interval_s: 0.08,
+            follow_velocity_smoothing: 0.3,
+            follow_zoom_hysteresis: 0.25,
             min_votes: 5,
             blob_gone_frames: 3,
             max_votes: 20,
@@ -117,8 +125,14 @@ impl PtzLoopConfig {
         if !(self.classify_zoom_factor > 0.0 && self.classify_zoom_factor <= 1.0) {
             return bad("classify_zoom_factor", "must be in (0, 1]");
         }
-        if !(self.follow_deadband >= 0.0 && self.follow_deadband < 1.0) {
-            return bad("follow_deadband", "must be in [0, 1)");
+        if !(self.follow_command_interval_s.is_finite() && self.follow_command_interval_s >= 0.0) {
+            return bad("follow_command_interval_s", "must be ≥ 0");
+        }
+        if !(self.follow_velocity_smoothing > 0.0 && self.follow_velocity_smoothing <= 1.0) {
+            return bad("follow_velocity_smoothing", "must be in (0, 1]");
+        }
+        if !(self.follow_zoom_hysteresis.is_finite() && self.follow_zoom_hysteresis >= 0.0) {
+            return bad("follow_zoom_hysteresis", "must be ≥ 0");
         }
         if self.max_votes == 0 || self.min_votes > self.max_votes {
             return bad("min_votes/max_votes", "need 1 ≤ max_votes and min_votes ≤ max_votes");
@@ -220,9 +234,16 @@ pub struct PtzPipeline<'m> {
     sched: Scheduler,
     delay: DelayEstimator,
     frame: u64,
-    /// The last pose commanded and when (for the move-time model), and whether it is pending.
+    /// The last pose commanded.
     target: Option<PtzPose>,
+    /// A move commanded from rest, not yet settled: (time, from, to), for the move-time model.
     cmd: Option<(f64, PtzPose, PtzPose)>,
+    /// A move commanded from rest whose first motion is awaited: (time, from), for the response
+    /// latency; and the time of the previous driver status (the motion began since then).
+    response: Option<(f64, PtzPose)>,
+    last_status_s: Option<f64>,
+    /// The running follow job's aim state.
+    follow: Option<FollowAim>,
     /// The job the current target was computed for (classify aims once per job).
     aimed_for: Option<Job>,
     went_home: bool,
@@ -258,6 +279,9 @@ impl<'m> PtzPipeline<'m> {
             frame: 0,
             target: None,
             cmd: None,
+            response: None,
+            last_status_s: None,
+            follow: None,
             aimed_for: None,
             went_home: false,
             job_seen: Job::Idle,
@@ -330,9 +354,21 @@ impl<'m> PtzPipeline<'m> {
             }
         };
         if let (true, false, Some((t_cmd, from, to))) = (self.was_moving, moving, self.cmd) {
-            let dist = angle_diff_deg(to.pan_deg, from.pan_deg).abs().max((to.tilt_deg - from.tilt_deg).abs());
-            self.delay.observe(dist, t_s - t_cmd);
+            self.delay.observe(pose_distance_deg(from, to), t_s - t_cmd);
             self.cmd = None;
+        }
+        if let (Some((t_cmd, from)), Ok(s)) = (self.response, &status) {
+            if pose_distance_deg(from, s.pose) > RESPONSE_MOTION_DEG {
+                // The motion began between the previous status and this one: take the middle.
+                let since = self.last_status_s.filter(|&p| p >= t_cmd).unwrap_or(t_cmd);
+                self.delay.observe_response(0.5 * (since + t_s) - t_cmd);
+                self.response = None;
+            } else if !moving {
+                self.response = None; // a null move
+            }
+        }
+        if status.is_ok() {
+            self.last_status_s = Some(t_s);
         }
         self.was_moving = moving;
         self.pose = pose;
@@ -396,6 +432,7 @@ impl<'m> PtzPipeline<'m> {
     pub fn release_aim(&mut self) {
         self.aimed_for = None;
         self.target = None;
+        self.follow = None;
         self.went_home = false;
     }
 
@@ -484,29 +521,78 @@ impl<'m> PtzPipeline<'m> {
         }
     }
 
-    /// Where to aim for a track. `following`: the camera keeps re-aiming, so the delay-aware lead
-    /// predicts only to when the camera gets there — the classify job's `extra_s` (time for MOG2
-    /// to warm up while the object walks into view) would put a followed target behind the view.
-    fn aim_point(&self, track: &OmniTrack, zoom: f64, following: bool) -> Point2 {
+    /// Where to aim for a track at `centroid` moving `velocity` (omni px per frame).
+    /// - classify (`following == false`): the camera moves once from rest and holds, so the
+    ///   delay-aware lead predicts to the measured command-to-settle time (+ a zoom change) plus
+    ///   the job's `extra_s` (MOG2's warm-up while the object walks into view).
+    /// - follow: the camera is re-commanded every few frames and mostly already moving with the
+    ///   target, so it predicts to the measured response latency plus the travel time of the
+    ///   remaining gap ([`DelayEstimator::follow_horizon_s`]); `extra_s` would put a followed
+    ///   target ahead of the view's centre.
+    fn aim_point(&self, centroid: Point2, velocity: Point2, theta_deg: f64, zoom: f64, following: bool) -> Point2 {
         let from = self.pose.unwrap_or(self.cfg.home);
         let delay = &self.delay;
         let lead = match self.cfg.lead {
             LeadMode::Delay { .. } if following => LeadMode::Delay { extra_s: 0.0 },
             other => other,
         };
-        lead.aim(track.centroid, track.velocity, track.theta_deg, self.cfg.fps, |p| match self.lut.lookup(p) {
-            Lookup::Reachable { pan_deg, tilt_deg, .. } => {
-                let d = angle_diff_deg(pan_deg, from.pan_deg).abs().max((tilt_deg - from.tilt_deg).abs());
+        lead.aim(centroid, velocity, theta_deg, self.cfg.fps, |p| {
+            let d = match self.lut.lookup(p) {
+                Lookup::Reachable { pan_deg, tilt_deg, .. } => angle_diff_deg(pan_deg, from.pan_deg).abs().max((tilt_deg - from.tilt_deg).abs()),
+                Lookup::Unreachable => 0.0,
+            };
+            if following {
+                delay.follow_horizon_s(d)
+            } else {
                 delay.predict_s(d) + if (zoom - from.zoom).abs() > 0.05 { 0.1 } else { 0.0 }
             }
-            Lookup::Unreachable => delay.predict_s(0.0),
         })
+    }
+
+    /// The follow job's steering (module docs): smoothed velocity, held zoom, a command every
+    /// `follow_command_interval_s` to the lead's prediction.
+    fn steer_follow(&mut self, t_s: f64, job: Job, tr: &OmniTrack, driver: &mut dyn PtzDriver) {
+        let law = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).clamp(1.0, self.cfg.zoom_max);
+        let mut aim = match self.follow.filter(|f| f.job == job) {
+            Some(f) => f,
+            None => {
+                // A new target: start from the track's own velocity and the zoom law (or, with
+                // zoom off, the current zoom).
+                let zoom = if self.cfg.follow_zoom { law } else { self.pose.map_or(1.0, |p| p.zoom) };
+                FollowAim { job, velocity: tr.velocity, zoom, last_cmd_s: f64::NEG_INFINITY }
+            }
+        };
+        aim.smooth(tr.velocity, self.cfg.follow_velocity_smoothing);
+        if self.cfg.follow_zoom {
+            aim.zoom = hold_zoom(aim.zoom, law, self.cfg.follow_zoom_hysteresis);
+        }
+        self.follow = Some(aim);
+        if t_s - aim.last_cmd_s < self.cfg.follow_command_interval_s - 1e-6 {
+            return;
+        }
+        let p = self.aim_point(tr.centroid, aim.velocity, tr.theta_deg, aim.zoom, true);
+        let Some(pose) = self.pose_for(p, aim.zoom).or_else(|| self.pose_for(tr.centroid, aim.zoom)) else { return };
+        if self.command(t_s, pose, driver) {
+            self.aimed_for = Some(job);
+            self.went_home = false;
+            if let Some(f) = self.follow.as_mut() {
+                f.last_cmd_s = t_s;
+            }
+        }
     }
 
     fn command(&mut self, t_s: f64, pose: PtzPose, driver: &mut dyn PtzDriver) -> bool {
         match driver.move_absolute(pose) {
             Ok(()) => {
-                self.cmd = Some((t_s, self.pose.unwrap_or(pose), pose));
+                // Only moves from rest measure the camera: a command that lands on a moving camera
+                // replans a move already under way, and its duration says nothing clean.
+                // A later command does not delay the first motion, so a pending response
+                // measurement stays.
+                let from = self.pose.filter(|_| !self.was_moving);
+                self.cmd = from.map(|f| (t_s, f, pose));
+                if let Some(f) = from {
+                    self.response = Some((t_s, f));
+                }
                 self.target = Some(pose);
                 true
             }
@@ -533,7 +619,7 @@ impl<'m> PtzPipeline<'m> {
                     return; // hold still
                 }
                 let zoom = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.classify_zoom_factor).max(1.0);
-                let p = self.aim_point(tr, zoom, false);
+                let p = self.aim_point(tr.centroid, tr.velocity, tr.theta_deg, zoom, false);
                 if let Some(pose) = self.pose_for(p, zoom).or_else(|| self.pose_for(tr.centroid, zoom)) {
                     if self.command(t_s, pose, driver) {
                         self.aimed_for = Some(job);
@@ -541,24 +627,199 @@ impl<'m> PtzPipeline<'m> {
                     }
                 }
             }
-            (Job::Follow { .. }, Some(tr)) => {
-                let zoom = if self.cfg.follow_zoom { (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).max(1.0) } else { self.target.map_or(1.0, |t| t.zoom) };
-                let p = self.aim_point(tr, zoom, true);
-                let Some(pose) = self.pose_for(p, zoom).or_else(|| self.pose_for(tr.centroid, zoom)) else { return };
-                let needs = match self.target.filter(|_| self.aimed_for == Some(job)) {
-                    None => true,
-                    Some(cur) => {
-                        let half_fov = self.cfg.hfov_1x_deg / 2.0 / cur.zoom;
-                        let err = angle_diff_deg(pose.pan_deg, cur.pan_deg).abs().max((pose.tilt_deg - cur.tilt_deg).abs());
-                        err > self.cfg.follow_deadband * half_fov || (pose.zoom / cur.zoom).ln().abs() > 0.35
-                    }
-                };
-                if needs && self.command(t_s, pose, driver) {
-                    self.aimed_for = Some(job);
-                    self.went_home = false;
-                }
-            }
+            (Job::Follow { .. }, Some(tr)) => self.steer_follow(t_s, job, tr, driver),
             _ => {}
         }
+    }
+}
+
+/// A first motion larger than this (degrees) ends the response-latency measurement (real
+/// cameras report their position with some jitter).
+const RESPONSE_MOTION_DEG: f64 = 0.05;
+
+/// Pan/tilt distance between two poses: the slower axis's travel, degrees.
+fn pose_distance_deg(a: PtzPose, b: PtzPose) -> f64 {
+    angle_diff_deg(a.pan_deg, b.pan_deg).abs().max((a.tilt_deg - b.tilt_deg).abs())
+}
+
+/// A follow job's aim state: the track velocity's running mean (the Kalman velocity of a walking
+/// blob jitters by tens of percent frame to frame, and the lead multiplies it by several frames),
+/// the zoom held, and when it last commanded.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FollowAim {
+    job: Job,
+    velocity: Point2,
+    zoom: f64,
+    last_cmd_s: f64,
+}
+
+impl FollowAim {
+    fn smooth(&mut self, v: Point2, weight: f64) {
+        if v.x.is_finite() && v.y.is_finite() {
+            self.velocity = Point2::new(self.velocity.x + weight * (v.x - self.velocity.x), self.velocity.y + weight * (v.y - self.velocity.y));
+        }
+    }
+}
+
+/// The zoom to command: `held` unless the law's `wanted` differs from it by more than the
+/// fraction `hysteresis`.
+fn hold_zoom(held: f64, wanted: f64, hysteresis: f64) -> f64 {
+    if (wanted / held).ln().abs() > (1.0 + hysteresis).ln() {
+        wanted
+    } else {
+        held
+    }
+}
+
+#[cfg(test)]
+mod follow_tests {
+    use super::*;
+    use crate::clock::SimClock;
+    use crate::driver::sim::{PtzDynamics, SimPtzDriver};
+    use crate::driver::PtzLimits;
+    use crate::mapping::lut::{GridSample, GridSpec};
+    use crate::track::tracker::TrackState;
+    use std::path::Path;
+
+    /// A 528x480 omni image whose LUT is linear: pan = 0.4·(x − 264)°, tilt = −30 − 0.1·(y − 240)°.
+    fn linear_lut() -> Lut {
+        let spec = GridSpec { omni_width: 528, omni_height: 480, grid_step_px: 24.0 };
+        let mut samples = Vec::new();
+        for j in 0..spec.rows() {
+            for i in 0..spec.cols() {
+                let p = spec.point(i, j);
+                samples.push(GridSample { u_px: p.x, v_px: p.y, pose: Some(lut_pose(p)) });
+            }
+        }
+        Lut::build(spec, &samples, "test").unwrap()
+    }
+    fn lut_pose(p: Point2) -> (f64, f64) {
+        (0.4 * (p.x - 264.0), -30.0 - 0.1 * (p.y - 240.0))
+    }
+
+    /// Counts the commands the loop sends.
+    struct Counting(SimPtzDriver, u32);
+    impl PtzDriver for Counting {
+        fn name(&self) -> &str {
+            self.0.name()
+        }
+        fn limits(&self) -> PtzLimits {
+            self.0.limits()
+        }
+        fn move_absolute(&mut self, target: PtzPose) -> Result<(), DriverError> {
+            self.1 += 1;
+            self.0.move_absolute(target)
+        }
+        fn stop(&mut self) -> Result<(), DriverError> {
+            self.0.stop()
+        }
+        fn status(&mut self) -> Result<PtzStatus, DriverError> {
+            self.0.status()
+        }
+        fn home(&mut self) -> Result<(), DriverError> {
+            self.0.home()
+        }
+    }
+
+    struct Run {
+        /// Mean |pan error| (camera vs the target's true LUT pan) over the last 1.5 s, degrees.
+        steady_err_deg: f64,
+        follow_frames: u32,
+        commands: u32,
+        response_latency_s: f64,
+        responses: usize,
+    }
+
+    /// A pedestrian-like track crossing at 1 px/frame (10 °/s of pan) with jittery Kalman
+    /// velocities; the camera starts at home, having calibrated on one move from rest first.
+    fn follow_run(lead: LeadMode) -> Run {
+        let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
+        let lut = linear_lut();
+        let home = PtzPose::new(0.0, -30.0, 1.0);
+        let mut cfg = PtzLoopConfig { lead, home, follow_zoom: false, ..Default::default() };
+        cfg.scheduler.target_class = Some(ObjectClass::Pedestrian);
+        let dynamics = PtzDynamics::default();
+        let clock = SimClock::new(0.0);
+        let mut driver = Counting(SimPtzDriver::builder(clock.clone()).dynamics(dynamics).home(home).build().unwrap(), 0);
+        let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+        let frame = BgrImage::new(64, 48);
+        let fps = 25.0;
+        let (x0, y0, v) = (150.0, 240.0, Point2::new(1.0, 0.0));
+        let (mut errs, mut follow_frames, mut commands_following) = (Vec::new(), 0, 0);
+        for k in 0..150u64 {
+            let t = k as f64 / fps;
+            clock.set(t);
+            // The object appears after 1 s (the loop first sends the camera home: one move from rest).
+            let mut omni = OmniFrame { frame: k, tracks: Vec::new(), events: Vec::new() };
+            let c = Point2::new(x0 + v.x * k as f64, y0);
+            if k >= 25 {
+                let jitter = if k % 2 == 0 { 0.3 } else { -0.3 };
+                omni.tracks.push(OmniTrack {
+                    id: 7,
+                    state: TrackState::Confirmed,
+                    bbox: Rect::new(c.x - 4.0, c.y - 8.0, 8.0, 16.0),
+                    centroid: c,
+                    velocity: Point2::new(v.x + jitter, v.y),
+                    theta_deg: 0.0,
+                    in_region: false,
+                    frame_class: None,
+                    class: Some(ObjectClass::Pedestrian),
+                    votes: [0; 4],
+                    blob: None,
+                });
+                if k == 25 {
+                    omni.events.push(OmniEvent::Classified { track_id: 7, frame: k, class: Some(ObjectClass::Pedestrian), votes: [0, 0, 0, 9] });
+                }
+            }
+            let status = driver.status();
+            let before = driver.1;
+            ptz.process(t, &omni, &frame, status, &mut driver).unwrap();
+            if let Job::Follow { .. } = ptz.scheduler().job() {
+                follow_frames += 1;
+                commands_following += driver.1 - before;
+                if k >= 150 - 38 {
+                    let pose = driver.status().unwrap().pose;
+                    errs.push((pose.pan_deg - lut_pose(c).0).abs());
+                }
+            }
+        }
+        Run {
+            steady_err_deg: errs.iter().sum::<f64>() / errs.len() as f64,
+            follow_frames,
+            commands: commands_following,
+            response_latency_s: ptz.delay_model().response_latency_s(),
+            responses: ptz.delay_model().responses_seen(),
+        }
+    }
+
+    #[test]
+    fn follow_commands_steadily_and_the_delay_lead_keeps_the_target_centred() {
+        let delay = follow_run(LeadMode::Delay { extra_s: 0.5 });
+        let none = follow_run(LeadMode::None);
+        let paper = follow_run(LeadMode::Paper { beta_max: 2.0 });
+        eprintln!("steady pan error: delay {:.3} paper {:.3} none {:.3}; latency {:.3}", delay.steady_err_deg, paper.steady_err_deg, none.steady_err_deg, delay.response_latency_s);
+        assert_eq!(delay.follow_frames, 125);
+        // A command every 0.08 s = every other frame, whether or not the camera settled.
+        assert!((62..=64).contains(&delay.commands), "{} commands", delay.commands);
+        // The response latency was measured from the driver (0.15 s in the default dynamics, to
+        // within a frame), not taken from the 0.3 s prior.
+        assert!(delay.responses >= 1 && (delay.response_latency_s - 0.15).abs() < 0.04, "{}", delay.response_latency_s);
+        // No lead lags by about latency × speed (0.15 s × 10 °/s); the delay lead does not.
+        assert!(none.steady_err_deg > 1.0, "none {}", none.steady_err_deg);
+        assert!(delay.steady_err_deg < 0.4, "delay {}", delay.steady_err_deg);
+        assert!(delay.steady_err_deg < paper.steady_err_deg && paper.steady_err_deg < none.steady_err_deg, "delay {} paper {} none {}", delay.steady_err_deg, paper.steady_err_deg, none.steady_err_deg);
+    }
+
+    #[test]
+    fn zoom_is_held_within_the_hysteresis_band() {
+        assert_eq!(hold_zoom(4.0, 4.9, 0.25), 4.0);
+        assert_eq!(hold_zoom(4.0, 3.3, 0.25), 4.0);
+        assert_eq!(hold_zoom(4.0, 5.1, 0.25), 5.1);
+        assert_eq!(hold_zoom(4.0, 3.1, 0.25), 3.1);
+        let mut a = FollowAim { job: Job::Idle, velocity: Point2::new(1.0, 0.0), zoom: 1.0, last_cmd_s: 0.0 };
+        a.smooth(Point2::new(2.0, 1.0), 0.25);
+        assert_eq!(a.velocity, Point2::new(1.25, 0.25));
+        a.smooth(Point2::new(f64::NAN, 0.0), 0.25);
+        assert_eq!(a.velocity, Point2::new(1.25, 0.25));
     }
 }
