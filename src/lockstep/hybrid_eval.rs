@@ -11,11 +11,16 @@
 //!   from the true class's route. Objects the PTZ never classified are unclassified.
 //!
 //! **Follow** (only with a target class): every PTZ frame while the job is `Follow` counts; the
-//! followed track's object is the one omni scoring matched to it. A frame is *on target* when
+//! followed track's object is the one omni scoring matched to it or, for a track omni scoring gave
+//! to no object (a later fragment of an object's track), the object its omni box overlapped in
+//! most of its following frames; tracks on no object count as misses. A frame is *on target* when
 //! that object's true PTZ box centre lies in the middle half of the frame (both axes); the *fill*
 //! is its box height over the frame height, averaged over the frames where it is visible.
+//! Beside that figure, for diagnosis only: the frames of each job before its target was first on
+//! target (acquisition), and the frames where the track was on another object (an omni identity
+//! switch: the camera follows the track, the score its object).
 
-use super::omni_eval::{evaluate_omni_with, OmniEvalParams, OmniEvalReport};
+use super::omni_eval::{evaluate_omni_with, ObjectOutcome, OmniEvalParams, OmniEvalReport};
 use super::LockstepError;
 use crate::class::ObjectClass;
 use crate::classify::knn::KnnModel;
@@ -249,7 +254,7 @@ pub fn evaluate_hybrid(
     let (per_object, ptz_only, hybrid) = score_routes(&omni_report, votes);
     let (follow, follow_trace) = match params.target_class {
         Some(_) => {
-            let (r, t) = score_follow(&omni_report, &follow_frames, pw, ph);
+            let (r, t) = score_follow(&omni_report.per_object, &follow_frames, pw, ph);
             (Some(r), t)
         }
         None => (None, Vec::new()),
@@ -304,9 +309,9 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>) -> (Vec<
 /// The object each followed track followed: the one omni scoring matched to it or, for a track
 /// omni scoring gave to no object (a second fragment of an object's track), the object its omni
 /// box overlapped in most of its following frames. Tracks on no object stay unmatched (misses).
-fn follow_targets(omni: &OmniEvalReport, frames: &[FollowFrame]) -> BTreeMap<u64, u64> {
+fn follow_targets(objects: &[ObjectOutcome], frames: &[FollowFrame]) -> BTreeMap<u64, u64> {
     let mut object_of: BTreeMap<u64, u64> = BTreeMap::new();
-    for o in &omni.per_object {
+    for o in objects {
         if let Some(t) = o.track {
             object_of.entry(t).or_insert(o.id);
         }
@@ -331,8 +336,8 @@ fn in_middle_half(b: &Rect, w: f64, h: f64) -> bool {
     (c.x - w / 2.0).abs() <= w / 4.0 && (c.y - h / 2.0).abs() <= h / 4.0
 }
 
-fn score_follow(omni: &OmniEvalReport, frames: &[FollowFrame], w: f64, h: f64) -> (FollowReport, Vec<FollowTraceRow>) {
-    let object_of = follow_targets(omni, frames);
+fn score_follow(objects: &[ObjectOutcome], frames: &[FollowFrame], w: f64, h: f64) -> (FollowReport, Vec<FollowTraceRow>) {
+    let object_of = follow_targets(objects, frames);
     let (mut on, mut visible, mut unmatched, mut fill) = (0u64, 0u64, 0u64, 0.0);
     let (mut acquiring, mut acquisition, mut switched, mut on_current) = (true, 0u64, 0u64, 0u64);
     let mut job = None;
@@ -392,4 +397,58 @@ fn score_follow(omni: &OmniEvalReport, frames: &[FollowFrame], w: f64, h: f64) -
         on_target_ratio_current_object: ratio(on_current, n),
     };
     (report, trace)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(t_s: f64, track: u64, omni_match: Option<u64>, boxes: &[(u64, f64)]) -> FollowFrame {
+        FollowFrame {
+            t_s,
+            since_s: 0.0,
+            track,
+            boxes: boxes.iter().map(|&(id, cx)| (id, Rect::new(cx - 10.0, 90.0, 20.0, 20.0))).collect(),
+            omni_match,
+            track_centroid: Point2::new(0.0, 0.0),
+            track_velocity: Point2::new(0.0, 0.0),
+            pose: None,
+            moving: true,
+            target: None,
+        }
+    }
+
+    #[test]
+    fn follow_score_counts_acquisition_switches_and_fragments() {
+        // 200x200 frame: middle half is x, y in [50, 150].
+        let objects = [ObjectOutcome { id: 1, class: ObjectClass::Pedestrian, crossed_region: true, track: Some(10), predicted: Some(ObjectClass::Pedestrian) }];
+        let frames = [
+            // Track 10 on object 1: two frames of acquisition (off-centre, then out of view) ...
+            frame(0.0, 10, Some(1), &[(1, 190.0)]),
+            frame(0.04, 10, Some(1), &[]),
+            // ... then on target twice, off once ...
+            frame(0.08, 10, Some(1), &[(1, 100.0)]),
+            frame(0.12, 10, Some(1), &[(1, 140.0)]),
+            frame(0.16, 10, Some(1), &[(1, 160.0)]),
+            // ... then the track switched to object 2, which the camera centres.
+            frame(0.20, 10, Some(2), &[(1, 400.0), (2, 100.0)]),
+            // Track 11 (omni scoring gave it no object) overlaps object 1: its target is object 1.
+            frame(0.24, 11, Some(1), &[(1, 100.0)]),
+            // Track 12 overlaps nothing: unmatched, a miss.
+            frame(0.28, 12, None, &[(1, 100.0)]),
+        ];
+        let (r, trace) = score_follow(&objects, &frames, 200.0, 200.0);
+        assert_eq!((r.frames, r.targets, r.unmatched_frames, r.visible_frames), (8, 3, 1, 6));
+        assert!((r.on_target_ratio - 3.0 / 8.0).abs() < 1e-12, "{r:?}");
+        assert_eq!(r.acquisition_frames, 2 + 1, "two before track 10's first hit, one for track 12");
+        assert!((r.on_target_ratio_after_acquisition - 3.0 / 5.0).abs() < 1e-12, "{r:?}");
+        assert_eq!(r.identity_switch_frames, 1);
+        // Per current object the switched frame is on target (object 2 centred), and the
+        // unmatched frame stays a miss.
+        assert!((r.on_target_ratio_current_object - 4.0 / 8.0).abs() < 1e-12, "{r:?}");
+        assert_eq!(trace.len(), 8);
+        assert_eq!(trace[6].object, Some(1));
+        assert_eq!(trace[7].object, None);
+        assert!((r.mean_fill - 0.1).abs() < 1e-12);
+    }
 }

@@ -10,10 +10,28 @@
 //!   then HOLD still (never re-commanded) and classify every still frame's largest blob. The job
 //!   ends when the object has crossed (enough votes and the blob gone), at `max_votes`, or when
 //!   the scheduler ends it.
-//! - **follow**: every frame LUT + zoom law + lead; re-commanded only when the new target is more
-//!   than `follow_deadband` of the current half field of view away (every command restarts the
-//!   command latency, so re-commanding every frame would keep the camera permanently late).
+//! - **follow**: LUT + zoom law + lead, re-commanded every `follow_command_interval_s` whether
+//!   or not the camera has settled. A command replans the move from the camera's current position
+//!   *and speed*, so a steady stream of small corrections keeps the camera moving with its target;
+//!   the earlier scheme (re-command only past a deadband) let every move brake to rest at a
+//!   point the target had already left, then pay the latency again — a sawtooth that lagged.
+//!   The delay-aware lead therefore predicts to the driver-measured *response* latency plus the
+//!   travel time of the remaining gap ([`DelayEstimator::follow_horizon_s`]), not to the
+//!   settle time of a move from rest. The track velocity is smoothed over the job (the Kalman
+//!   velocity of a walking blob jitters frame to frame and the lead multiplies it), and the
+//!   zoom changes only outside a hysteresis band (the omni box area is noisy).
 //! - **idle**: go home once.
+//!
+//! Why followed targets were off-centre (measured with `eval --follow-trace`, seed 201, 120 s,
+//! pedestrians): once the camera is on its target it stays there (≈ 98 % of those frames on
+//! target, a static offset of ≈ 0.9° right and 0.4° down from the parallax of aiming the LUT —
+//! calibrated for ground points — at a blob centroid above the ground). Most misses are (1) omni
+//! identity switches: the followed track jumps to another pedestrian walking the other way and
+//! the camera follows the track, so ≈ 23 % of following frames show another object than the
+//! one the track is scored on; (2) the acquisition slew from home or a classify pose (latency,
+//! then up to 120 °/s, and the zoom), ≈ 0.6 s per job, ≈ 11 % of frames. The lead law matters little for
+//! walkers at the follow zoom (a few frames of lag are inside the middle half) and more for
+//! fast objects and tight zoom.
 //!
 //! Votes: every classified frame records the PTZ-only answer (SVM picked by the H/W decider) and
 //! the answers of *both* SVMs, so the hybrid answer (SVM picked by the omni class) can be decided
@@ -797,7 +815,6 @@ mod follow_tests {
         let delay = follow_run(LeadMode::Delay { extra_s: 0.5 });
         let none = follow_run(LeadMode::None);
         let paper = follow_run(LeadMode::Paper { beta_max: 2.0 });
-        eprintln!("steady pan error: delay {:.3} paper {:.3} none {:.3}; latency {:.3}", delay.steady_err_deg, paper.steady_err_deg, none.steady_err_deg, delay.response_latency_s);
         assert_eq!(delay.follow_frames, 125);
         // A command every 0.08 s = every other frame, whether or not the camera settled.
         assert!((62..=64).contains(&delay.commands), "{} commands", delay.commands);
