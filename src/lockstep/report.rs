@@ -87,10 +87,12 @@ fn matrix_table(out: &mut String, m: &MatrixSection) {
     out.push_str("</tbody></table></section>");
 }
 
-/// Grouped bars: per lead law, on-target, on-target after acquisition and mean fill (0–1).
+/// Grouped bars: per lead law, on-target, on-target after acquisition, on-target per current
+/// object (identity switches credited) and mean fill (0–1).
 fn lead_plot(out: &mut String, leads: &[LeadRun]) {
-    const SERIES: [(&str, &str); 3] = [("on target", "#1f77b4"), ("on target after acquisition", "#9ecae1"), ("mean fill", "#ff7f0e")];
-    let (w, h, left, top, bottom) = (720.0, 340.0, 50.0, 20.0, 60.0);
+    const SERIES: [(&str, &str); 4] =
+        [("on target", "#1f77b4"), ("after acquisition", "#9ecae1"), ("per current object", "#2ca02c"), ("mean fill", "#ff7f0e")];
+    let (w, h, left, top, bottom) = (820.0, 340.0, 50.0, 20.0, 60.0);
     let plot_h = h - top - bottom;
     let group_w = (w - left - 10.0) / leads.len().max(1) as f64;
     let bar_w = group_w * 0.8 / SERIES.len() as f64;
@@ -103,7 +105,7 @@ fn lead_plot(out: &mut String, leads: &[LeadRun]) {
     for (g, run) in leads.iter().enumerate() {
         let x0 = left + group_w * g as f64 + group_w * 0.1;
         let f = &run.follow;
-        for (s, (&(name, colour), v)) in SERIES.iter().zip([f.on_target_ratio, f.on_target_ratio_after_acquisition, f.mean_fill]).enumerate() {
+        for (s, (&(name, colour), v)) in SERIES.iter().zip([f.on_target_ratio, f.on_target_ratio_after_acquisition, f.on_target_ratio_current_object, f.mean_fill]).enumerate() {
             let v = v.clamp(0.0, 1.0);
             let (x, bh) = (x0 + bar_w * s as f64, plot_h * v);
             let _ = write!(
@@ -119,7 +121,7 @@ fn lead_plot(out: &mut String, leads: &[LeadRun]) {
         let _ = write!(out, "<text x=\"{:.1}\" y=\"{:.1}\" font-size=\"13\" text-anchor=\"middle\">{} ({} frames)</text>", x0 + group_w * 0.4, top + plot_h + 18.0, esc(&run.lead), f.frames);
     }
     for (s, (name, colour)) in SERIES.iter().enumerate() {
-        let x = left + 200.0 * s as f64;
+        let x = left + 170.0 * s as f64;
         let _ = write!(out, "<rect x=\"{x}\" y=\"{}\" width=\"12\" height=\"12\" fill=\"{colour}\"/><text x=\"{}\" y=\"{}\" font-size=\"12\">{name}</text>", h - 22.0, x + 16.0, h - 12.0);
     }
     out.push_str("</svg>");
@@ -131,7 +133,7 @@ pub fn render_html(page: &EvalReportPage) -> String {
     out.push_str("<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>hybridcam eval</title><style>");
     out.push_str(
         "body{font-family:system-ui,sans-serif;margin:24px;color:#111;max-width:1100px}h1{font-size:22px}h2{font-size:17px;margin:8px 0}\
-         .matrices{display:flex;flex-wrap:wrap;gap:24px}table{border-collapse:collapse;font-size:13px}\
+         .matrices{display:flex;flex-wrap:wrap;gap:12px 24px}table{border-collapse:collapse;font-size:13px}\
          th,td{border:1px solid #ccc;padding:5px 8px;text-align:center}thead th{background:#f0f0f0}\
          td.recall{background:#fafafa}p{margin:4px 0 8px}table.follow td,table.follow th{text-align:right}",
     );
@@ -145,20 +147,21 @@ pub fn render_html(page: &EvalReportPage) -> String {
     match page.target_class {
         Some(c) if !page.leads.is_empty() => {
             let _ = write!(out, "<h2>Following {}s ({}) per lead law</h2>", c.name(), if page.follow_zoom { "with zoom" } else { "zoom off" });
-            out.push_str("<p>On target: share of following frames whose target's true centre lies in the middle half of the PTZ frame. After acquisition: without each job's frames before its target was first on target. Fill: target height / frame height.</p>");
+            out.push_str("<p>On target: share of following frames whose target's true centre lies in the middle half of the PTZ frame. After acquisition: without each job's frames before its target was first on target. Per current object: each frame's target is the object the followed track is on in that frame (omni identity switches credited). Fill: target height / frame height.</p>");
             lead_plot(&mut out, &page.leads);
-            out.push_str("<table class=\"follow\"><thead><tr><th>lead</th><th>frames</th><th>on target</th><th>after acquisition</th><th>acquisition frames</th><th>identity-switch frames</th><th>mean fill</th><th>targets</th></tr></thead><tbody>");
+            out.push_str("<table class=\"follow\"><thead><tr><th>lead</th><th>frames</th><th>on target</th><th>after acquisition</th><th>acquisition frames</th><th>identity-switch frames</th><th>per current object</th><th>mean fill</th><th>targets</th></tr></thead><tbody>");
             for r in &page.leads {
                 let f = &r.follow;
                 let _ = write!(
                     out,
-                    "<tr><th>{}</th><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{}</td></tr>",
+                    "<tr><th>{}</th><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td></tr>",
                     esc(&r.lead),
                     f.frames,
                     f.on_target_ratio,
                     f.on_target_ratio_after_acquisition,
                     f.acquisition_frames,
                     f.identity_switch_frames,
+                    f.on_target_ratio_current_object,
                     f.mean_fill,
                     f.targets
                 );
@@ -230,8 +233,8 @@ mod tests {
         }
         // One car row: 1 car, 1 van, half each; the pedestrian row is all unclassified.
         assert!(html.contains("title=\"50 % of the row\">1</td>") && html.contains("title=\"100 % of the row\">1</td>"));
-        // Three groups of three bars, tallest the delay lead's on-target 0.9.
-        assert_eq!(html.matches("<rect x=").count(), 9 + 3, "bars + legend");
+        // Three groups of four bars, and the legend.
+        assert_eq!(html.matches("<rect x=").count(), 12 + 4, "bars + legend");
         assert!(html.contains("delay on target: 0.900"));
         assert_eq!(html.matches("http").count(), 1, "nothing but the SVG namespace may name a URL");
         assert!(!html.contains("<script"), "no scripts");
