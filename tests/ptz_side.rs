@@ -166,6 +166,12 @@ mod ptz_loop {
         let cfg = PtzLoopConfig {
             foreground: ForegroundParams { min_area_px: 60.0, downscale: 2, ..Default::default() },
             home: sim.ptz_home(),
+            // Every job aims (no holding the home view), so the injected faults are met, with
+            // the lead's aim point: on this 10 s quarter-size scene the entry aim (which waits
+            // for the object to walk into the view) classified no object in time; it is run by
+            // the hybrid evaluation test below.
+            classify_hold_zoom_ratio: None,
+            classify_entry_margin_s: None,
             ..Default::default()
         };
         let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();

@@ -120,6 +120,10 @@ pub struct PtzDiagnosis {
     pub predicted_frames: u32,
     pub predicted_inside: u32,
     pub mean_offset: (f64, f64),
+    /// True pixel of the object's centre (projected, may lie outside the frame) on the job's
+    /// first and last still frame: tells an aim too far ahead from one behind.
+    pub first_still_px: Option<(f64, f64)>,
+    pub last_still_px: Option<(f64, f64)>,
 }
 
 /// Per object: the three answers.
@@ -280,6 +284,8 @@ struct Diagnoser {
     /// Per track, per still frame: the track's predicted PTZ pixel and the objects in view (id,
     /// wholly inside the frame, true box).
     views: BTreeMap<u64, Vec<(Option<crate::geom::Point2>, Vec<(u64, bool, Rect)>)>>,
+    /// Per track, per still frame: every object's true centre projected into the PTZ frame.
+    centres: BTreeMap<u64, Vec<Vec<(u64, (f64, f64))>>>,
     /// Per track, per classified frame: the blob's H/W and its best true match (id, IoU, H/W).
     blobs: BTreeMap<u64, Vec<(f64, Option<(u64, f64, f64)>)>>,
 }
@@ -303,6 +309,10 @@ impl Diagnoser {
                 }
             }
         }
+        let px_of = |v: &Vec<(u64, (f64, f64))>| v.iter().find(|(id, _)| *id == object).map(|c| c.1);
+        let cs = self.centres.get(&track);
+        d.first_still_px = cs.and_then(|c| c.first()).and_then(px_of);
+        d.last_still_px = cs.and_then(|c| c.last()).and_then(px_of);
         let k = d.predicted_frames.max(1) as f64;
         d.mean_offset = (d.mean_offset.0 / k, d.mean_offset.1 / k);
         for &(hw, m) in self.blobs.get(&track).into_iter().flatten() {
@@ -349,6 +359,14 @@ impl Diagnoser {
         let boxes: Vec<(u64, Rect)> = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();
         let inside = |b: &Rect| b.x > 1.0 && b.y > 1.0 && b.right() < w - 1.0 && b.bottom() < h - 1.0;
         self.views.entry(track_id).or_default().push((predicted(track_id), boxes.iter().map(|(id, b)| (*id, inside(b), *b)).collect()));
+        if let Some(pose) = truth.ptz_pose {
+            let cam = sim.ptz_rig().camera(pose);
+            let c = truth.objects.iter().filter_map(|o| {
+                let p = nalgebra::Vector3::new(o.world[0], o.world[1], o.size_m[2] / 2.0);
+                cam.project(&p).map(|px| (o.id as u64, (px.x.round(), px.y.round())))
+            });
+            self.centres.entry(track_id).or_default().push(c.collect());
+        }
         if let Some((bbox, ans)) = out.classified {
             let best = boxes.iter().map(|(id, t)| (*id, t.iou(&bbox), t.h / t.w.max(1e-9))).filter(|x| x.1 > 0.0).max_by(|a, b| a.1.total_cmp(&b.1));
             self.blobs.entry(track_id).or_default().push((ans.hw, best));

@@ -47,11 +47,17 @@ pub struct ForegroundParams {
     pub min_area_px: f64,
     /// Integer shrink factor for MOG2 (1 = full resolution).
     pub downscale: usize,
+    /// MOG2 learning rate after the restart frame (which initialises the model); negative:
+    /// OpenCV's automatic 1/min(frames, history). The automatic rate is 1/n for a young
+    /// model, so an object that enters the view n frames after a restart is absorbed into the
+    /// background within a few frames (blob fragments); a fixed rate of 1/history keeps the
+    /// restart frame's background and still follows slow light changes.
+    pub learning_rate: f64,
 }
 
 impl Default for ForegroundParams {
     fn default() -> Self {
-        Self { history: 200, var_threshold: 16.0, warmup_frames: 5, min_area_px: 600.0, downscale: 4 }
+        Self { history: 200, var_threshold: 16.0, warmup_frames: 5, min_area_px: 600.0, downscale: 4, learning_rate: 1.0 / 200.0 }
     }
 }
 
@@ -66,6 +72,9 @@ impl ForegroundParams {
         }
         if !(1..=16).contains(&self.downscale) {
             return bad("downscale", "must be in 1..=16");
+        }
+        if !(self.learning_rate.is_finite() && self.learning_rate <= 1.0) {
+            return bad("learning_rate", "must be ≤ 1 (negative: automatic)");
         }
         if !(self.min_area_px.is_finite() && self.min_area_px >= 0.0) {
             return bad("min_area_px", "must be ≥ 0");
@@ -175,7 +184,7 @@ impl PtzForeground {
             BackgroundSubtractorTrait::apply(&mut self.mog, &small, &mut self.mask, -1.0)?;
             return Ok(ForegroundResult::WarmingUp { remaining: self.params.warmup_frames });
         }
-        BackgroundSubtractorTrait::apply(&mut self.mog, &small, &mut self.mask, -1.0)?;
+        BackgroundSubtractorTrait::apply(&mut self.mog, &small, &mut self.mask, self.params.learning_rate)?;
         self.still_frames += 1;
         // MOG2 marks shadows 127 and foreground 255: keep only the foreground.
         let mut fg = Mat::default();
@@ -266,6 +275,33 @@ mod tests {
         // A move restarts the model.
         assert_eq!(fg.feed(&scene(Some(100)), true).unwrap(), ForegroundResult::SkippedMoving);
         assert!(matches!(fg.feed(&scene(Some(100)), false).unwrap(), ForegroundResult::WarmingUp { .. }));
+    }
+
+    /// Area of the object's blob after it entered 10 frames after a restart and stood for 12.
+    fn blob_after_standing(learning_rate: f64) -> f64 {
+        let mut fg = PtzForeground::new(ForegroundParams { downscale: 2, warmup_frames: 4, min_area_px: 100.0, learning_rate, ..Default::default() }).unwrap();
+        for _ in 0..10 {
+            fg.feed(&scene(None), false).unwrap();
+        }
+        let mut last = 0.0;
+        for _ in 0..12 {
+            last = match fg.feed(&scene(Some(100)), false).unwrap() {
+                ForegroundResult::Ready { blob } => blob.map_or(0.0, |b| b.area_px),
+                other => panic!("{other:?}"),
+            };
+        }
+        last
+    }
+
+    #[test]
+    fn a_fixed_learning_rate_keeps_an_object_that_entered_after_the_restart() {
+        // 40 x 80 px object: whole with the fixed rate; the young model's automatic 1/n rate
+        // has absorbed most of it.
+        let fixed = blob_after_standing(1.0 / 200.0);
+        assert!(fixed > 0.9 * 3200.0, "{fixed}");
+        let auto = blob_after_standing(-1.0);
+        assert!(auto < 0.5 * fixed, "{auto} vs {fixed}");
+        assert!(PtzForeground::new(ForegroundParams { learning_rate: 2.0, ..Default::default() }).is_err());
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! PTZ side: scheduler (classify vs follow), actor, PTZ loop.
 
 pub mod bench;
+pub mod entry;
 pub mod foreground;
 pub mod scheduler;
 pub mod pipeline;

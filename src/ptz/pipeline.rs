@@ -34,6 +34,7 @@ use crate::mapping::lead::{DelayEstimator, LeadMode};
 use crate::mapping::lut::{Lookup, Lut};
 use crate::mapping::zoom::ZoomLaw;
 use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
+use crate::ptz::entry::{entry_aim, view_half_angles, GroundTrack};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
 use serde::Serialize;
@@ -73,6 +74,14 @@ pub struct PtzLoopConfig {
     /// Re-aims of a classify job whose object already stood in the view once the camera settled.
     /// Off (0) by default: one re-aim (with a 1 s entry cap) classified only 28 of 65 objects.
     pub classify_max_reaims: u32,
+    /// Classify aim: `Some(margin_s)` places the view so the object, when the camera has
+    /// settled, stands this many seconds of its motion outside the view's upstream edge and
+    /// walks in ([`crate::ptz::entry`]); `None`: the lead's aim point (`lead`, `extra_s`).
+    pub classify_entry_margin_s: Option<f64>,
+    /// `Some(r)`: a classify job keeps the current still view when its object will cross it and
+    /// the view is at most `r` times wider than the job's zoom (see `holds_view`); objects that
+    /// cross the view while the PTZ is idle are classified in passing too. `None`: every job aims.
+    pub classify_hold_zoom_ratio: Option<f64>,
     /// Follow jobs zoom to this fraction of the zoom law: the law frames the object tightly, and a
     /// tight frame loses the target at the first prediction error of a slow camera.
     pub follow_zoom_factor: f64,
@@ -109,6 +118,8 @@ impl Default for PtzLoopConfig {
             classify_zoom_factor: 0.35,
             classify_entry_max_s: 0.0,
             classify_max_reaims: 0,
+            classify_entry_margin_s: Some(0.2),
+            classify_hold_zoom_ratio: Some(4.0),
             follow_zoom_factor: 0.5,
             follow_deadband: 0.15,
             min_votes: 5,
@@ -136,6 +147,9 @@ impl PtzLoopConfig {
         }
         if !(self.follow_deadband >= 0.0 && self.follow_deadband < 1.0) {
             return bad("follow_deadband", "must be in [0, 1)");
+        }
+        if self.classify_entry_margin_s.is_some_and(|m| !(m.is_finite() && m >= 0.0)) {
+            return bad("classify_entry_margin_s", "must be finite and ≥ 0");
         }
         if self.max_votes == 0 || self.min_votes > self.max_votes {
             return bad("min_votes/max_votes", "need 1 ≤ max_votes and min_votes ≤ max_votes");
@@ -380,7 +394,8 @@ impl<'m> PtzPipeline<'m> {
         let r = self.fg.feed(frame, moving)?;
         if let ForegroundResult::Ready { blob } = r {
             match (blob, self.sched.job()) {
-                (_, Job::Classify { track_id, .. }) => self.classify_in_view(frame, omni, track_id)?,
+                (_, Job::Classify { track_id, .. }) => self.classify_in_view(frame, omni, Some(track_id))?,
+                (_, Job::Idle) if self.cfg.classify_hold_zoom_ratio.is_some() => self.classify_in_view(frame, omni, None)?,
                 (Some(b), Job::Follow { track_id, .. }) => {
                     self.last_blob = Some(b.bbox);
                     self.blob_gone = 0;
@@ -519,13 +534,13 @@ impl<'m> PtzPipeline<'m> {
     /// Still frame of a classify job: matches the blobs to the tracks in view and classifies each
     /// matched blob that lies wholly inside the frame. A blob two tracks claim (objects merged
     /// in the view) is left alone: its box describes neither.
-    fn classify_in_view(&mut self, frame: &BgrImage, omni: &OmniFrame, job_track: u64) -> Result<(), PtzLoopError> {
+    fn classify_in_view(&mut self, frame: &BgrImage, omni: &OmniFrame, job_track: Option<u64>) -> Result<(), PtzLoopError> {
         let (w, h) = (frame.width as f64, frame.height as f64);
         let Some(pose) = self.pose else { return Ok(()) };
         let cands: Vec<(u64, Point2)> = omni
             .tracks
             .iter()
-            .filter(|t| t.id == job_track || self.entered.contains(&t.id))
+            .filter(|t| Some(t.id) == job_track || self.entered.contains(&t.id))
             .filter_map(|t| self.pixel_of_track(t, pose, w, h).map(|p| (t.id, p)))
             .collect();
         let blobs: Vec<Rect> = self.fg.blobs().iter().map(|b| b.bbox).collect();
@@ -534,7 +549,7 @@ impl<'m> PtzPipeline<'m> {
         for (track_id, bi) in claims {
             let b = blobs[bi];
             self.last_seen.insert(track_id, self.frame);
-            if track_id == job_track {
+            if Some(track_id) == job_track {
                 job_seen = Some(b);
             }
             let e = self.cfg.edge_margin_px;
@@ -542,7 +557,7 @@ impl<'m> PtzPipeline<'m> {
             if !inside {
                 continue;
             }
-            if let (Some(a), true) = (self.classify_blob(frame, b, track_id)?, track_id == job_track) {
+            if let (Some(a), true) = (self.classify_blob(frame, b, track_id)?, Some(track_id) == job_track) {
                 self.job_votes += 1;
                 self.out.classified = Some((b, a));
             }
@@ -661,6 +676,37 @@ impl<'m> PtzPipeline<'m> {
         warmup_s + ((half_fov + half_obj) / omega).min(self.cfg.classify_entry_max_s)
     }
 
+    /// Whether a classify job can keep the current still view: the object's predicted ground path
+    /// (LUT, [`GroundTrack`]) crosses it within the job's time limit, and the view is at most
+    /// `classify_hold_zoom_ratio` wider than the job's own zoom. Then the camera does not move:
+    /// MOG2 keeps the background it has learned (no restart, no object absorbed at a restart)
+    /// and every object crossing that view is classified in passing.
+    fn holds_view(&self, tr: &OmniTrack, zoom: f64, (w, h): (f64, f64)) -> bool {
+        let (Some(ratio), Some(pose)) = (self.cfg.classify_hold_zoom_ratio, self.pose) else { return false };
+        if self.was_moving || self.cmd.is_some() || zoom > ratio * pose.zoom {
+            return false;
+        }
+        let Some(gt) = GroundTrack::of(self.lut, tr, self.cfg.fps) else { return false };
+        let m = self.cfg.edge_margin_px.max(1.0) * 8.0;
+        let steps = (self.sched.config().classify_max_s / 0.1) as usize;
+        (0..=steps).any(|k| {
+            let (pan, tilt) = crate::ptz::entry::direction_of(gt.at(k as f64 * 0.1));
+            pixel_of_direction(pose, pan, tilt, w, h, self.cfg.hfov_1x_deg).is_some_and(|p| p.x > m && p.x < w - m && p.y > m && p.y < h - m)
+        })
+    }
+
+    /// The classify pose that lets the object enter the settled view ([`crate::ptz::entry`]).
+    fn entry_pose(&self, tr: &OmniTrack, zoom: f64, margin_s: f64, (w, h): (f64, f64)) -> Option<PtzPose> {
+        let at = GroundTrack::of(self.lut, tr, self.cfg.fps)?;
+        let from = self.pose.unwrap_or(self.cfg.home);
+        let zoom_s = if (zoom - from.zoom).abs() > 0.05 { 0.1 } else { 0.0 };
+        let half = view_half_angles(self.cfg.hfov_1x_deg, zoom, w, h);
+        let (pan, tilt, _) = entry_aim(&at, half, margin_s, |p, t| {
+            self.delay.predict_s(angle_diff_deg(p, from.pan_deg).abs().max((t - from.tilt_deg).abs())) + zoom_s
+        })?;
+        Some(PtzPose::new(pan, tilt, zoom.clamp(1.0, self.cfg.zoom_max)))
+    }
+
     fn command(&mut self, t_s: f64, pose: PtzPose, driver: &mut dyn PtzDriver) -> bool {
         match driver.move_absolute(pose) {
             Ok(()) => {
@@ -703,8 +749,19 @@ impl<'m> PtzPipeline<'m> {
                     self.reaims += 1;
                 }
                 let zoom = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.classify_zoom_factor).max(1.0);
-                let p = self.aim_point(tr, zoom, false);
-                if let Some(pose) = self.pose_for(p, zoom).or_else(|| self.pose_for(tr.centroid, zoom)) {
+                if self.aimed_for != Some(job) && self.holds_view(tr, zoom, (w, h)) {
+                    self.aimed_for = Some(job);
+                    self.checked_view = true;
+                    return;
+                }
+                let pose = match self.cfg.classify_entry_margin_s {
+                    Some(margin) => self.entry_pose(tr, zoom, margin, (w, h)),
+                    None => {
+                        let p = self.aim_point(tr, zoom, false);
+                        self.pose_for(p, zoom)
+                    }
+                };
+                if let Some(pose) = pose.or_else(|| self.pose_for(tr.centroid, zoom)) {
                     if self.command(t_s, pose, driver) {
                         self.aimed_for = Some(job);
                         self.went_home = false;
