@@ -223,7 +223,7 @@ impl App {
         let ptz_fps = ptz_sim.fps();
         let (pw, ph) = cfg.ptz.frame_size;
         let camera = match camera {
-            PtzCameraSpec::Sim(mech) => PtzCamera::Sim(SimPtzCamera { sim: ptz_sim, mech, buf: BgrImage::new(0, 0) }),
+            PtzCameraSpec::Sim(mech) => PtzCamera::Sim(Box::new(SimPtzCamera { sim: ptz_sim, mech, buf: BgrImage::new(0, 0) })),
             PtzCameraSpec::Live(src) => {
                 PtzCamera::Live { source: source::open(&src, pw, ph)?, buf: BgrImage::new(pw, ph), fps: ptz_fps, errors: 0 }
             }
@@ -824,7 +824,8 @@ enum PtzCameraSpec {
 
 /// The PTZ camera's view.
 enum PtzCamera {
-    Sim(SimPtzCamera),
+    /// Boxed: the simulator is large next to a stream handle.
+    Sim(Box<SimPtzCamera>),
     /// A real PTZ's video: at each omni frame its newest frame (the last one kept while the stream
     /// has nothing new or is down; the source reconnects by itself).
     Live { source: Box<dyn FrameSource>, buf: BgrImage, fps: f64, errors: u64 },
