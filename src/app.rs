@@ -245,7 +245,7 @@ impl App {
         let (answers_tx, answers_rx) = std_mpsc::sync_channel::<PtzAnswerMsg>(ANSWER_QUEUE);
         let mode = if matches!(pacing, Pacing::Lockstep { .. }) { RecorderMode::Lossless } else { RecorderMode::Live };
         // No recordings folder is no reason to stop watching the road: warn and carry on.
-        let recorder = Recorder::start(&cfg.site.recordings, ptz_fps, MAX_CLIP_S, mode, clip_encoder())
+        let recorder = Recorder::start_with_budget(&cfg.site.recordings, ptz_fps, MAX_CLIP_S, mode, clip_encoder(), cfg.site.recordings_max_bytes)
             .map_err(|e| tracing::warn!("{e}: clips of followed targets are not recorded"))
             .ok();
 

@@ -14,6 +14,7 @@
 //! model = "training/models/knn.json"
 //! lut = "lut/default.json"     # optional; the simulated site falls back to its geometry
 //! recordings = "recordings"
+//! recordings_max_mb = 5000    # oldest clips are deleted beyond this
 //!
 //! [ptz]
 //! policy = "follow_first"      # or "classify_first"
@@ -106,6 +107,8 @@ pub struct RawSite {
     pub lut: Option<PathBuf>,
     pub ptz_models: Option<PathBuf>,
     pub recordings: Option<PathBuf>,
+    /// Most megabytes the clips may take; the oldest are deleted beyond it.
+    pub recordings_max_mb: Option<u64>,
 }
 
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -229,6 +232,8 @@ pub struct SiteConfig {
     /// Folder of the PTZ models (H/W decider and the two SVMs).
     pub ptz_models: PathBuf,
     pub recordings: PathBuf,
+    /// Clips beyond this many bytes (oldest first) are deleted.
+    pub recordings_max_bytes: u64,
 }
 
 /// PTZ actor settings.
@@ -371,6 +376,8 @@ pub const DEFAULT_MODEL: &str = "training/models/knn.json";
 pub const DEFAULT_LUT: &str = "lut/default.json";
 pub const DEFAULT_PTZ_MODELS: &str = "training/models";
 pub const DEFAULT_RECORDINGS: &str = "recordings";
+/// A day of following at about 1 MB per clip-second is far less; 5 GB keeps a site's disk safe.
+pub const DEFAULT_RECORDINGS_MAX_MB: u64 = 5000;
 pub const DEFAULT_BIND: &str = "127.0.0.1:8080";
 
 /// A path relative to the crate root when it exists there (running from a checkout), else as given
@@ -417,6 +424,10 @@ impl Config {
             lut: raw.site.lut.or_else(|| Some(shipped(DEFAULT_LUT)).filter(|p| p.exists())),
             ptz_models: raw.site.ptz_models.unwrap_or_else(|| shipped(DEFAULT_PTZ_MODELS)),
             recordings: raw.site.recordings.unwrap_or_else(|| shipped(DEFAULT_RECORDINGS)),
+            recordings_max_bytes: match raw.site.recordings_max_mb.unwrap_or(DEFAULT_RECORDINGS_MAX_MB) {
+                0 => return Err(invalid("site.recordings_max_mb", "must be at least 1")),
+                mb => mb.saturating_mul(1 << 20),
+            },
         };
         let p = raw.ptz;
         let defaults = SchedulerConfig::default();

@@ -135,12 +135,25 @@ impl Recorder {
     /// than `max_clip_s` are closed and a new one is started for the same target, so one long
     /// follow never becomes one unbounded file.
     pub fn start(dir: &Path, fps: f64, max_clip_s: f64, mode: RecorderMode, encoder: ClipEncoder) -> Result<Recorder, RecordError> {
+        Self::start_with_budget(dir, fps, max_clip_s, mode, encoder, u64::MAX)
+    }
+
+    /// As [`Recorder::start`], keeping the clips (with their sidecars) within `max_bytes`: after
+    /// each clip the oldest are deleted until the rest fit, so a site's disk never fills up.
+    pub fn start_with_budget(
+        dir: &Path,
+        fps: f64,
+        max_clip_s: f64,
+        mode: RecorderMode,
+        encoder: ClipEncoder,
+        max_bytes: u64,
+    ) -> Result<Recorder, RecordError> {
         std::fs::create_dir_all(dir).map_err(|source| RecordError::Folder { path: dir.to_path_buf(), source })?;
         let (tx, rx) = mpsc::sync_channel(QUEUE_FRAMES);
         let dir = dir.to_path_buf();
         let thread = std::thread::Builder::new()
             .name("recorder".into())
-            .spawn(move || encode_clips(&dir, fps, &encoder, rx))
+            .spawn(move || encode_clips(&dir, fps, &encoder, max_bytes, rx))
             .map_err(|e| RecordError::Thread(e.to_string()))?;
         Ok(Recorder { tx: Some(tx), thread: Some(thread), mode, open: None, dropped: 0, max_clip_s })
     }
@@ -281,7 +294,7 @@ struct OpenClip {
 }
 
 /// The recorder thread: writes clips until the channel closes.
-fn encode_clips(dir: &Path, fps: f64, encoder: &ClipEncoder, rx: Receiver<Msg>) -> RecorderReport {
+fn encode_clips(dir: &Path, fps: f64, encoder: &ClipEncoder, max_bytes: u64, rx: Receiver<Msg>) -> RecorderReport {
     let mut report = RecorderReport::default();
     let mut clip: Option<OpenClip> = None;
     let close = |clip: &mut Option<OpenClip>, reason: &str, report: &mut RecorderReport| {
@@ -290,6 +303,11 @@ fn encode_clips(dir: &Path, fps: f64, encoder: &ClipEncoder, rx: Receiver<Msg>) 
                 Ok(Some(meta)) => {
                     tracing::info!("recorded {} ({} frames, track {})", meta.video, meta.frames, meta.track_id);
                     report.clips += 1;
+                    match enforce_budget(dir, max_bytes) {
+                        Ok(0) => {}
+                        Ok(n) => tracing::info!("recordings over {} MB: deleted the {n} oldest clips", max_bytes >> 20),
+                        Err(e) => tracing::warn!("recordings folder {}: {e}", dir.display()),
+                    }
                 }
                 Ok(None) => {}
                 Err(e) => {
@@ -392,6 +410,36 @@ fn close_clip(dir: &Path, mut c: OpenClip, reason: &str) -> Result<Option<ClipMe
     Ok(Some(c.meta))
 }
 
+/// Deletes the oldest clips of `dir` (by modification time, then name) with their sidecars until the clips and sidecars together take at most `max_bytes`. Only this recorder's
+/// complete clips (`follow_*.mp4`) are counted or touched. Returns how many clips went.
+fn enforce_budget(dir: &Path, max_bytes: u64) -> std::io::Result<usize> {
+    let mut clips: Vec<(SystemTime, String, u64)> = Vec::new();
+    for e in std::fs::read_dir(dir)? {
+        let e = e?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with("follow_") && name.ends_with(".mp4") {
+            let sidecar = std::fs::metadata(sidecar_path(&e.path())).map_or(0, |m| m.len());
+            let meta = e.metadata()?;
+            clips.push((meta.modified().unwrap_or(UNIX_EPOCH), name, meta.len() + sidecar));
+        }
+    }
+    clips.sort();
+    let mut total: u64 = clips.iter().map(|c| c.2).sum();
+    let mut deleted = 0;
+    for (_, name, bytes) in &clips {
+        // The newest clip always stays, even alone over the budget.
+        if total <= max_bytes || deleted + 1 == clips.len() {
+            break;
+        }
+        let video = dir.join(name);
+        std::fs::remove_file(&video)?;
+        let _ = std::fs::remove_file(sidecar_path(&video));
+        total -= bytes;
+        deleted += 1;
+    }
+    Ok(deleted)
+}
+
 /// `clip.mp4` → `clip.json`.
 pub fn sidecar_path(video: &Path) -> PathBuf {
     video.with_extension("json")
@@ -482,6 +530,41 @@ mod tests {
         assert_eq!(r.finish().unwrap().clips, 3);
         let frames: Vec<u64> = clips(dir.path()).iter().map(|m| m.frames).collect();
         assert_eq!(frames, vec![25, 25, 10]);
+    }
+
+    #[test]
+    fn the_oldest_clips_go_when_the_budget_is_exceeded() {
+        let dir = tempfile::tempdir().unwrap();
+        // Three earlier clips of 1000 bytes each (+ sidecars) and an unrelated file.
+        for (k, t) in ["follow_100_", "follow_200_", "follow_300_"].iter().enumerate() {
+            let video = dir.path().join(format!("{t}x.mp4"));
+            std::fs::write(&video, vec![0u8; 1000]).unwrap();
+            std::fs::write(dir.path().join(format!("{t}x.json")), b"{}").unwrap();
+            let when = UNIX_EPOCH + std::time::Duration::from_secs(1_000_000 + 100 * k as u64);
+            std::fs::File::options().write(true).open(&video).unwrap().set_modified(when).unwrap();
+        }
+        std::fs::write(dir.path().join("notes.txt"), vec![0u8; 5000]).unwrap();
+        assert_eq!(enforce_budget(dir.path(), 2100).unwrap(), 1);
+        let mut left: Vec<String> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        left.sort();
+        assert_eq!(left, ["follow_200_x.json", "follow_200_x.mp4", "follow_300_x.json", "follow_300_x.mp4", "notes.txt"]);
+        // The newest stays even when it alone is over the budget.
+        assert_eq!(enforce_budget(dir.path(), 10).unwrap(), 1);
+        assert!(dir.path().join("follow_300_x.mp4").exists());
+        // Through the recorder: a tiny budget keeps only the newest clip.
+        let mut r = Recorder::start_with_budget(dir.path(), 25.0, 60.0, RecorderMode::Lossless, ClipEncoder::OpenCv, 10).unwrap();
+        for i in 0..10 {
+            r.frame(f64::from(i) * 0.04, Some((1, ObjectClass::Car)), &frame(3));
+        }
+        r.frame(0.4, None, &frame(3));
+        assert_eq!(r.finish().unwrap().clips, 1);
+        let mp4s: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".mp4"))
+            .collect();
+        assert_eq!(mp4s.len(), 1);
+        assert!(mp4s[0].contains("_track1_car"), "the new clip stays: {mp4s:?}");
     }
 
     #[test]
