@@ -963,16 +963,19 @@ impl PtzActor<'_> {
     /// Hands the PTZ frame just rendered to the recorder: recorded while the PTZ follows a target
     /// (not while an operator holds it).
     fn record(&mut self) {
-        let Some(rec) = self.recorder.as_mut() else { return };
-        let following = match self.ptz_loop.as_ref().map_or(&self.scheduler, |pl| pl.scheduler()).job() {
-            Job::Follow { track_id, .. } if !self.manual.is_some_and(|m| self.t_s < m.until_s) => {
+        if self.recorder.is_none() {
+            return;
+        }
+        let following = match self.sched().job() {
+            Job::Follow { track_id, .. } if !self.manual_active() => {
                 let class = self.tracks.iter().find(|t| t.id == track_id).and_then(|t| t.class);
-                let target = self.ptz_loop.as_ref().map_or(&self.scheduler, |pl| pl.scheduler()).config().target_class;
-                class.or(target).map(|c| (track_id, c))
+                class.or(self.sched().config().target_class).map(|c| (track_id, c))
             }
             _ => None,
         };
-        rec.frame(self.t_s, following, self.camera.frame());
+        if let Some(rec) = self.recorder.as_mut() {
+            rec.frame(self.t_s, following, self.camera.frame());
+        }
     }
 
     fn set_time(&mut self, t_s: f64) {

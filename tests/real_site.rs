@@ -65,9 +65,7 @@ fn command(hub: &Hub, command: PtzCommand) -> Result<PtzSnapshot, String> {
 }
 
 fn metric(hub: &Hub, line_start: &str) -> f64 {
-    let text = hybridcam::dashboard::metrics::render(hub);
-    let line = text.lines().find(|l| l.starts_with(line_start)).unwrap_or_else(|| panic!("no {line_start} in\n{text}"));
-    line.rsplit(' ').next().unwrap().parse().unwrap()
+    crate::sources::metric(&hybridcam::dashboard::metrics::render(hub), line_start)
 }
 
 #[test]

@@ -175,7 +175,7 @@ fn wait_for(hub: &Hub, secs: f64, what: &str, f: impl Fn(&hybridcam::dashboard::
     }
 }
 
-fn metric(text: &str, line_start: &str) -> f64 {
+pub fn metric(text: &str, line_start: &str) -> f64 {
     text.lines()
         .find_map(|l| l.strip_prefix(line_start).map(|v| v.trim().parse::<f64>().unwrap()))
         .unwrap_or_else(|| panic!("no {line_start} in\n{text}"))
