@@ -212,12 +212,7 @@ impl VideoFileWriter {
     /// Appends one frame; it must have the size given at creation.
     pub fn write(&mut self, frame: &BgrImage) -> Result<(), VideoError> {
         let err = |reason: String| VideoError::Write { path: self.path.clone(), reason };
-        if (frame.width, frame.height) != self.size {
-            return Err(err(format!(
-                "frame is {}x{}, the video is {}x{}",
-                frame.width, frame.height, self.size.0, self.size.1
-            )));
-        }
+        check_frame_size(&self.path, self.size, frame)?;
         let mat = bgr_to_mat(frame).map_err(|e| err(cv_reason(e)))?;
         self.writer.write(&mat).map_err(|e| err(cv_reason(e)))
     }
@@ -227,6 +222,17 @@ impl VideoFileWriter {
         let path = self.path.clone();
         self.writer.release().map_err(|e| VideoError::Write { path, reason: cv_reason(e) })
     }
+}
+
+/// A video file takes frames of the size it was created with only.
+fn check_frame_size(path: &Path, size: (usize, usize), frame: &BgrImage) -> Result<(), VideoError> {
+    if (frame.width, frame.height) == size {
+        return Ok(());
+    }
+    Err(VideoError::Write {
+        path: path.to_path_buf(),
+        reason: format!("frame is {}x{}, the video is {}x{}", frame.width, frame.height, size.0, size.1),
+    })
 }
 
 /// Writes H.264 MP4 through an `ffmpeg` child process: raw BGR frames go to its stdin, x264 with
@@ -277,12 +283,7 @@ impl FfmpegWriter {
     /// Appends one frame; it must have the size given at creation.
     pub fn write(&mut self, frame: &BgrImage) -> Result<(), VideoError> {
         use std::io::Write;
-        if (frame.width, frame.height) != self.size {
-            return Err(VideoError::Write {
-                path: self.path.clone(),
-                reason: format!("frame is {}x{}, the video is {}x{}", frame.width, frame.height, self.size.0, self.size.1),
-            });
-        }
+        check_frame_size(&self.path, self.size, frame)?;
         let written = match self.stdin.as_mut() {
             Some(stdin) => stdin.write_all(&frame.data),
             None => Err(std::io::Error::new(std::io::ErrorKind::BrokenPipe, "encoder input closed")),
