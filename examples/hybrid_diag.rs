@@ -11,6 +11,30 @@ use hybridcam::mapping::lut::Lut;
 use hybridcam::sim::scenario::Scenario;
 use std::path::Path;
 
+/// `loop.NAME=VALUE`: one PTZ loop or scheduler setting, for trying policies without a rebuild.
+fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let (k, v) = arg.trim_start_matches("loop.").split_once('=').ok_or("loop.NAME=VALUE")?;
+    let f = || v.parse::<f64>();
+    let c = &mut p.ptz;
+    match k {
+        "min_votes" => c.min_votes = v.parse()?,
+        "max_votes" => c.max_votes = v.parse()?,
+        "blob_gone_frames" => c.blob_gone_frames = v.parse()?,
+        "classify_zoom_factor" => c.classify_zoom_factor = f()?,
+        "classify_hold_zoom_ratio" => c.classify_hold_zoom_ratio = if v == "none" { None } else { Some(f()?) },
+        "classify_entry_margin_s" => c.classify_entry_margin_s = if v == "none" { None } else { Some(f()?) },
+        "classify_max_s" => c.scheduler.classify_max_s = f()?,
+        "classify_max_wait_s" => c.scheduler.classify_max_wait_s = f()?,
+        "classify_max_queue" => c.scheduler.classify_max_queue = v.parse()?,
+        "follow_early_votes" => c.scheduler.follow_early_votes = v.parse()?,
+        "target_class" => p.target_class = Some(v.parse()?),
+        "lead" => p.lead = hybridcam::lockstep::hybrid_eval::lead_by_name(v)?,
+        "warmup_frames" => p.foreground.warmup_frames = v.parse()?,
+        other => return Err(format!("unknown loop setting {other}").into()),
+    }
+    Ok(())
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 3 {
@@ -19,27 +43,37 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seconds: f64 = args[1].parse()?;
     let seed: u64 = args[2].parse()?;
     let models_dir = args.get(3).map_or("training/models", |s| s.as_str());
-    let sets: Vec<String> = args.iter().skip(4).cloned().collect();
+    let (tweaks, sets): (Vec<String>, Vec<String>) = args.iter().skip(4).cloned().partition(|a| a.starts_with("loop."));
     let sc = Scenario::load(&Scenario::default_path(), Some(seed), &sets)?;
     let knn = KnnModel::load(Path::new("training/models/knn.json"))?;
     let lut = Lut::load(Path::new("lut/default.json"))?;
     let models = PtzClassifier::load_dir(Path::new(models_dir))?;
     let mut p = HybridEvalParams::default();
     p.omni.seconds = seconds;
+    for t in &tweaks {
+        tweak(&mut p, t)?;
+    }
     let r = evaluate_hybrid(sc, &knn, None, &lut, &models, &p, |_, _| {})?;
     for o in &r.per_object {
         println!("{}", serde_json::to_string(o)?);
     }
     let acc = |c: &hybridcam::eval::confusion::ConfusionReport| (c.accuracy, c.classified, c.total);
     eprintln!(
-        "omni {:?} ptz_only {:?} wrong {} hybrid {:?} wrong {} no_vote {} ptz_ms {:.2}",
+        "omni {:?} ptz_only {:?} wrong {} hybrid {:?} wrong {} system {:?} no_vote {} ptz_ms {:.2}",
         acc(&r.omni.classification),
         acc(&r.ptz_only.classification),
         r.ptz_only.wrong_svm,
         acc(&r.hybrid.classification),
         r.hybrid.wrong_svm,
+        acc(&r.system),
         r.per_object.iter().filter(|o| o.ptz_frames == 0).count(),
         r.ptz_ms_per_frame
     );
+    if let Some(f) = &r.follow {
+        eprintln!("follow {}", serde_json::to_string(f)?);
+    }
+    if let Some(f) = &r.follow {
+        eprintln!("follow {}", serde_json::to_string(f)?);
+    }
     Ok(())
 }

@@ -58,11 +58,14 @@ pub struct HybridEvalParams {
     pub follow_zoom: bool,
     /// PTZ foreground settings (the defaults suit 1024x768 PTZ frames).
     pub foreground: ForegroundParams,
+    /// The PTZ loop's other settings (scheduler, votes, aims); the fields above, the site's
+    /// camera geometry and the frame rate override theirs.
+    pub ptz: PtzLoopConfig,
 }
 
 impl Default for HybridEvalParams {
     fn default() -> Self {
-        Self { omni: OmniEvalParams::default(), lead: PtzLoopConfig::default().lead, target_class: None, follow_zoom: true, foreground: ForegroundParams::default() }
+        Self { omni: OmniEvalParams::default(), lead: PtzLoopConfig::default().lead, target_class: None, follow_zoom: true, foreground: ForegroundParams::default(), ptz: PtzLoopConfig::default() }
     }
 }
 
@@ -138,6 +141,15 @@ pub struct PtzDiagnosis {
     /// first and last still frame: tells an aim too far ahead from one behind.
     pub first_still_px: Option<(f64, f64)>,
     pub last_still_px: Option<(f64, f64)>,
+    /// Every vote of the track, in its own job or in passing: blob on this object / another
+    /// object (best IoU ≥ 0.3) / neither.
+    pub votes_on_object: u32,
+    pub votes_on_other: u32,
+    pub votes_on_nothing: u32,
+    /// Zoom of the job's first still frame, and the tallest and widest the object's true box
+    /// (clipped to the frame) was over the still frames: a box as tall as the frame is cut off.
+    pub still_zoom: Option<f64>,
+    pub max_box_px: (f64, f64),
 }
 
 /// Per object: the three answers.
@@ -159,6 +171,9 @@ pub struct HybridEvalReport {
     pub omni: OmniEvalReport,
     pub ptz_only: RouteScore,
     pub hybrid: RouteScore,
+    /// The class the system reports per object: the hybrid answer where the PTZ voted, else the
+    /// omni one (objects the PTZ never saw keep their first classification).
+    pub system: ConfusionReport,
     pub follow: Option<FollowReport>,
     /// Every following frame (`eval --follow-trace`); not in the JSON.
     #[serde(skip)]
@@ -233,7 +248,7 @@ pub fn evaluate_hybrid(
         hfov_1x_deg: s.ptz.hfov_deg,
         zoom_max: s.ptz.zoom_max,
         home: sim.ptz_home(),
-        ..Default::default()
+        ..params.ptz
     };
     cfg.scheduler.target_class = params.target_class;
     cfg.scheduler.follow_enabled = params.target_class.is_some();
@@ -294,7 +309,7 @@ pub fn evaluate_hybrid(
         Ok(())
     })?;
     let votes = ptz.votes();
-    let (per_object, ptz_only, hybrid) = score_routes(&omni_report, votes, &diag);
+    let (per_object, ptz_only, hybrid, system) = score_routes(&omni_report, votes, &diag);
     let (follow, follow_trace) = match params.target_class {
         Some(_) => {
             let (r, t) = score_follow(&omni_report.per_object, &follow_frames, pw, ph);
@@ -306,6 +321,7 @@ pub fn evaluate_hybrid(
         omni: omni_report,
         ptz_only,
         hybrid,
+        system,
         follow,
         follow_trace,
         lead: params.lead,
@@ -315,8 +331,8 @@ pub fn evaluate_hybrid(
 }
 
 /// PTZ-only and hybrid answers for the crossing objects of the omni report (module docs).
-fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &Diagnoser) -> (Vec<HybridObject>, RouteScore, RouteScore) {
-    let (mut c_ptz, mut c_hyb) = (ConfusionMatrix::new(), ConfusionMatrix::new());
+fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &Diagnoser) -> (Vec<HybridObject>, RouteScore, RouteScore, ConfusionReport) {
+    let (mut c_ptz, mut c_hyb, mut c_sys) = (ConfusionMatrix::new(), ConfusionMatrix::new(), ConfusionMatrix::new());
     let (mut wrong_ptz, mut wrong_hyb) = (0, 0);
     let mut objects = Vec::new();
     for o in omni.per_object.iter().filter(|o| o.crossed_region) {
@@ -332,6 +348,7 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &D
         }
         c_ptz.add(o.class, ptz_only);
         c_hyb.add(o.class, hybrid);
+        c_sys.add(o.class, hybrid.or(o.predicted));
         objects.push(HybridObject {
             id: o.id,
             class: o.class,
@@ -347,6 +364,7 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &D
         objects,
         RouteScore { classification: c_ptz.report(), wrong_svm: wrong_ptz },
         RouteScore { classification: c_hyb.report(), wrong_svm: wrong_hyb },
+        c_sys.report(),
     )
 }
 
@@ -361,6 +379,10 @@ struct Diagnoser {
     views: BTreeMap<u64, Vec<(Option<crate::geom::Point2>, Vec<(u64, bool, Rect)>)>>,
     /// Per track, per still frame: every object's true centre projected into the PTZ frame.
     centres: BTreeMap<u64, Vec<Vec<(u64, (f64, f64))>>>,
+    /// Per track, per vote: the best-matching object (IoU ≥ 0.3) of the voting blob.
+    votes: BTreeMap<u64, Vec<Option<u64>>>,
+    /// Per track: the zoom of the job's first still frame.
+    zooms: BTreeMap<u64, f64>,
     /// Per track, per classified frame: the blob's H/W and its best true match (id, IoU, H/W).
     blobs: BTreeMap<u64, Vec<(f64, Option<(u64, f64, f64)>)>>,
 }
@@ -374,6 +396,7 @@ impl Diagnoser {
             if let Some(&(_, full, b)) = v.iter().find(|(id, _, _)| *id == object) {
                 d.in_view_frames += 1;
                 d.fully_in_view_frames += full as u32;
+                d.max_box_px = (d.max_box_px.0.max(b.w), d.max_box_px.1.max(b.h));
                 if let Some(p) = p {
                     let c = b.center();
                     let (ox, oy) = ((p.x - c.x) / b.w.max(1.0), (p.y - c.y) / b.h.max(1.0));
@@ -388,6 +411,14 @@ impl Diagnoser {
         let cs = self.centres.get(&track);
         d.first_still_px = cs.and_then(|c| c.first()).and_then(px_of);
         d.last_still_px = cs.and_then(|c| c.last()).and_then(px_of);
+        d.still_zoom = self.zooms.get(&track).copied();
+        for m in self.votes.get(&track).into_iter().flatten() {
+            match m {
+                Some(id) if *id == object => d.votes_on_object += 1,
+                Some(_) => d.votes_on_other += 1,
+                None => d.votes_on_nothing += 1,
+            }
+        }
         let k = d.predicted_frames.max(1) as f64;
         d.mean_offset = (d.mean_offset.0 / k, d.mean_offset.1 / k);
         for &(hw, m) in self.blobs.get(&track).into_iter().flatten() {
@@ -423,6 +454,13 @@ impl Diagnoser {
             };
             self.schedule.entry(id).or_default().push(text);
         }
+        if !out.votes_cast.is_empty() {
+            let truth = sim.truth();
+            for &(track, blob) in &out.votes_cast {
+                let best = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b.iou(&blob)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1));
+                self.votes.entry(track).or_default().push(best.map(|b| b.0));
+            }
+        }
         let Job::Classify { track_id, .. } = job else { return };
         let f = self.frames.entry(track_id).or_default();
         f.0 += 1;
@@ -435,6 +473,7 @@ impl Diagnoser {
         let inside = |b: &Rect| b.x > 1.0 && b.y > 1.0 && b.right() < w - 1.0 && b.bottom() < h - 1.0;
         self.views.entry(track_id).or_default().push((predicted(track_id), boxes.iter().map(|(id, b)| (*id, inside(b), *b)).collect()));
         if let Some(pose) = truth.ptz_pose {
+            self.zooms.entry(track_id).or_insert(pose.zoom);
             let cam = sim.ptz_rig().camera(pose);
             let c = truth.objects.iter().filter_map(|o| {
                 let p = nalgebra::Vector3::new(o.world[0], o.world[1], o.size_m[2] / 2.0);

@@ -273,6 +273,8 @@ pub struct PtzOutput {
     pub events: Vec<PtzEvent>,
     /// This frame was still, past warm-up, and its largest blob was classified.
     pub classified: Option<(Rect, crate::classify::svm::PtzAnswer)>,
+    /// Every blob that voted this frame and the track it voted for (the job's and those in passing).
+    pub votes_cast: Vec<(u64, Rect)>,
 }
 
 /// The PTZ loop (module docs).
@@ -661,6 +663,7 @@ impl<'m> PtzPipeline<'m> {
         let omni = self.omni_class.get(&track_id).copied();
         let hybrid_route = omni.map(PtzRoute::for_class);
         let hybrid = hybrid_route.map(|r| if r == PtzRoute::CarVan { cvan } else { pm });
+        self.out.votes_cast.push((track_id, bbox));
         let v = self.votes.entry(track_id).or_default();
         v.frames += 1;
         v.ptz_only[ptz_only.index()] += 1;

@@ -52,6 +52,16 @@ pub struct SchedulerConfig {
     pub classify_max_wait_s: f64,
     /// Longest queue of classify jobs; older ones are skipped first.
     pub classify_max_queue: usize,
+    /// Follow a track before its omni class is final (it is decided only when the track leaves
+    /// the region) once it has at least this many region votes and the target class holds
+    /// `follow_early_share` of them; the follow ends if the votes or the final class turn
+    /// against the target. The camera then is already on the object when its class is decided
+    /// instead of slewing there afterwards. 0 (default): only decided classes are followed. Off
+    /// because it did not pay: on `eval --seconds 120 --seed 201 --target-class pedestrian`, 8
+    /// votes gave 1866 following frames at 0.740 on target against 1440 at 0.753 without; the
+    /// extra frames are the ones where pedestrians cross in the region and the track switches.
+    pub follow_early_votes: u32,
+    pub follow_early_share: f64,
 }
 
 impl Default for SchedulerConfig {
@@ -64,6 +74,8 @@ impl Default for SchedulerConfig {
             classify_max_s: 4.0,
             classify_max_wait_s: 1.5,
             classify_max_queue: 8,
+            follow_early_votes: 0,
+            follow_early_share: 0.6,
         }
     }
 }
@@ -76,6 +88,9 @@ impl SchedulerConfig {
         }
         if !(self.classify_max_wait_s.is_finite() && self.classify_max_wait_s >= 0.0) {
             return bad("classify_max_wait_s", "must be ≥ 0");
+        }
+        if !(self.follow_early_share > 0.5 && self.follow_early_share <= 1.0) {
+            return bad("follow_early_share", "must be in (0.5, 1]");
         }
         if self.classify_max_queue == 0 {
             return bad("classify_max_queue", "must be ≥ 1");
@@ -137,12 +152,14 @@ pub struct Scheduler {
     classes: BTreeMap<u64, Option<ObjectClass>>,
     /// Follow candidates in the order their class became known.
     follow_order: Vec<u64>,
+    /// Live tracks still in the region whose votes so far name a class (`follow_early_votes`).
+    provisional: BTreeMap<u64, ObjectClass>,
 }
 
 impl Scheduler {
     pub fn new(cfg: SchedulerConfig) -> Result<Self, SchedulerError> {
         cfg.validate()?;
-        Ok(Self { cfg, job: Job::Idle, classify_queue: VecDeque::new(), classes: BTreeMap::new(), follow_order: Vec::new() })
+        Ok(Self { cfg, job: Job::Idle, classify_queue: VecDeque::new(), classes: BTreeMap::new(), follow_order: Vec::new(), provisional: BTreeMap::new() })
     }
 
     pub fn config(&self) -> &SchedulerConfig {
@@ -161,7 +178,7 @@ impl Scheduler {
         self.cfg.target_class = class;
         let mut ev = Vec::new();
         if let Job::Follow { track_id, .. } = self.job {
-            if self.classes.get(&track_id).copied().flatten() != class {
+            if !self.is_target(track_id) {
                 ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "target class changed" });
                 self.job = Job::Idle;
             }
@@ -228,11 +245,29 @@ impl Scheduler {
                 _ => {}
             }
         }
+        self.provisional.clear();
+        if self.cfg.follow_early_votes > 0 {
+            for t in frame.tracks.iter().filter(|t| t.in_region && !self.classes.contains_key(&t.id)) {
+                let n: u32 = t.votes.iter().sum();
+                let (best, &k) = t.votes.iter().enumerate().max_by_key(|(_, &k)| k).unwrap_or((0, &0));
+                if n >= self.cfg.follow_early_votes && k as f64 >= self.cfg.follow_early_share * n as f64 {
+                    if let Some(c) = ObjectClass::from_index(best) {
+                        self.provisional.insert(t.id, c);
+                    }
+                }
+            }
+        }
         // Tracks that vanished from the live list without a Lost event are forgotten too.
         let live: Vec<u64> = frame.tracks.iter().map(|t| t.id).collect();
         let gone: Vec<u64> = self.classes.keys().copied().filter(|id| !live.contains(id)).collect();
         for id in gone {
             self.forget(id, t_s, &mut ev);
+        }
+        if let Job::Follow { track_id, .. } = self.job {
+            if !self.is_target(track_id) {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "its class is no longer the target class" });
+                self.job = Job::Idle;
+            }
         }
         if let Job::Classify { track_id, since_s } = self.job {
             if t_s - since_s > self.cfg.classify_max_s {
@@ -264,12 +299,23 @@ impl Scheduler {
         }
     }
 
+    /// Whether `track_id`'s class is the target: its decided omni class or, before that, its
+    /// provisional one.
+    fn is_target(&self, track_id: u64) -> bool {
+        let Some(target) = self.cfg.target_class else { return false };
+        match self.classes.get(&track_id) {
+            Some(decided) => *decided == Some(target),
+            None => self.provisional.get(&track_id) == Some(&target),
+        }
+    }
+
+    /// Decided targets first (oldest decision first), then provisional ones (oldest track first).
     fn follow_candidate(&self) -> Option<u64> {
         if !self.cfg.follow_enabled {
             return None;
         }
-        let target = self.cfg.target_class?;
-        self.follow_order.iter().copied().find(|id| self.classes.get(id).copied().flatten() == Some(target))
+        let decided = self.follow_order.iter().copied().find(|&id| self.is_target(id));
+        decided.or_else(|| self.provisional.keys().copied().find(|&id| self.is_target(id)))
     }
 
     fn next_classify(&mut self, t_s: f64, ev: &mut Vec<ScheduleEvent>) -> Option<u64> {
@@ -410,5 +456,36 @@ mod tests {
         s.classify_done(6, 1.0, "object crossed the view");
         assert!(matches!(s.job(), Job::Follow { track_id: 5, .. }));
         assert!(Scheduler::new(SchedulerConfig { classify_max_queue: 0, ..Default::default() }).is_err());
+    }
+
+    #[test]
+    fn a_track_whose_votes_name_the_target_is_followed_before_its_class_is_final() {
+        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Car), follow_early_votes: 4, ..Default::default() };
+        let mut s = Scheduler::new(cfg).unwrap();
+        let with_votes = |id: u64, votes: [u32; 4]| OmniFrame { frame: 0, tracks: vec![OmniTrack { votes, ..track(id) }], events: vec![] };
+        let car = ObjectClass::Car.index();
+        let mut v = [0; 4];
+        v[car] = 3;
+        s.on_omni(0.0, &with_votes(7, v));
+        assert_eq!(s.job(), Job::Idle, "3 votes are too few");
+        v[car] = 4;
+        v[ObjectClass::Van.index()] = 4;
+        s.on_omni(0.1, &with_votes(7, v));
+        assert_eq!(s.job(), Job::Idle, "no majority");
+        v[car] = 8;
+        s.on_omni(0.2, &with_votes(7, v));
+        assert!(matches!(s.job(), Job::Follow { track_id: 7, .. }));
+        // The final class is van: the follow ends.
+        let f = OmniFrame { events: vec![classified(7, ObjectClass::Van)], ..with_votes(7, v) };
+        let ev = s.on_omni(0.3, &f);
+        assert!(ev.iter().any(|e| matches!(e, ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 7, reason: "its class is no longer the target class", .. })), "{ev:?}");
+        assert_eq!(s.job(), Job::Idle);
+        // Off: only decided classes are followed.
+        let mut s = Scheduler::new(SchedulerConfig { follow_early_votes: 0, ..cfg }).unwrap();
+        let mut only_car = [0; 4];
+        only_car[car] = 20;
+        s.on_omni(0.0, &with_votes(7, only_car));
+        assert_eq!(s.job(), Job::Idle);
+        assert!(Scheduler::new(SchedulerConfig { follow_early_share: 0.5, ..Default::default() }).is_err());
     }
 }
