@@ -17,6 +17,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
     let f = || v.parse::<f64>();
     let c = &mut p.ptz;
     match k {
+        "classify_unseen_frames" => c.classify_unseen_frames = v.parse()?,
         "min_votes" => c.min_votes = v.parse()?,
         "max_votes" => c.max_votes = v.parse()?,
         "blob_gone_frames" => c.blob_gone_frames = v.parse()?,
@@ -56,6 +57,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let r = evaluate_hybrid(sc, &knn, None, &lut, &models, &p, |_, _| {})?;
     for o in &r.per_object {
         println!("{}", serde_json::to_string(o)?);
+    }
+    for (t, ev) in &r.other_tracks {
+        println!("{}", serde_json::json!({ "other_track": t, "schedule": ev }));
     }
     let acc = |c: &hybridcam::eval::confusion::ConfusionReport| (c.accuracy, c.classified, c.total);
     eprintln!(

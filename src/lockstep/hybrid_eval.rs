@@ -183,6 +183,9 @@ pub struct HybridEvalReport {
     pub ptz_ms_per_frame: f64,
     /// Crossing objects only.
     pub per_object: Vec<HybridObject>,
+    /// Schedule events of tracks that are no crossing object's track (spurious tracks,
+    /// fragments, objects outside the region): PTZ time spent on nothing that is scored.
+    pub other_tracks: BTreeMap<u64, Vec<String>>,
 }
 
 /// A followed track overlapping a ground-truth object's omni box by at least this IoU is on it.
@@ -310,6 +313,8 @@ pub fn evaluate_hybrid(
     })?;
     let votes = ptz.votes();
     let (per_object, ptz_only, hybrid, system) = score_routes(&omni_report, votes, &diag);
+    let scored: std::collections::BTreeSet<u64> = per_object.iter().filter_map(|o| o.track).collect();
+    let other_tracks = diag.schedule.iter().filter(|(t, _)| !scored.contains(t)).map(|(t, e)| (*t, e.clone())).collect();
     let (follow, follow_trace) = match params.target_class {
         Some(_) => {
             let (r, t) = score_follow(&omni_report.per_object, &follow_frames, pw, ph);
@@ -326,6 +331,7 @@ pub fn evaluate_hybrid(
         follow_trace,
         lead: params.lead,
         ptz_ms_per_frame: busy.as_secs_f64() * 1e3 / n.max(1) as f64,
+        other_tracks,
         per_object,
     })
 }

@@ -111,6 +111,15 @@ pub struct PtzLoopConfig {
     /// The follow zoom changes only when the zoom law's value differs from the held one by more
     /// than this fraction (the omni box area is noisy; every zoom change costs sharpness).
     pub follow_zoom_hysteresis: f64,
+    /// A classify job also ends when its object, predicted (LUT) inside the still, warmed-up view,
+    /// has given no vote for this many consecutive frames: a spurious track has no object there,
+    /// and an object cut by the frame edge (too close, or passing above or below the view) will
+    /// not be classified either; waiting out `classify_max_s` kept the camera from the objects
+    /// behind it. 0 (default): off, because it did not pay: 20 frames, `eval --seconds 120`,
+    /// seeds 201–204, classified 43/54/39/45 objects with hybrid accuracy 60.0/64.2/37.6/63.3 %
+    /// against 41/55/42/45 and 58.5/65.7/46.3/63.3 % without (jobs ended before their object
+    /// walked into a clean view).
+    pub classify_unseen_frames: u32,
     /// A classify job ends once it has this many votes and the blob is gone...
     pub min_votes: u32,
     /// ...for this many still frames, or when it reaches `max_votes`.
@@ -148,6 +157,7 @@ impl Default for PtzLoopConfig {
             follow_command_interval_s: 0.08,
             follow_velocity_smoothing: 0.3,
             follow_zoom_hysteresis: 0.25,
+            classify_unseen_frames: 0,
             min_votes: 5,
             blob_gone_frames: 3,
             max_votes: 20,
@@ -314,6 +324,8 @@ pub struct PtzPipeline<'m> {
     last_blob: Option<Rect>,
     blob_gone: u32,
     job_votes: u32,
+    /// Consecutive still frames of the classify job with its object predicted in view and no vote.
+    unseen_in_view: u32,
     votes: BTreeMap<u64, PtzVotes>,
     /// Tracks that entered the classification region and are still live: any of them crossing
     /// the still view is classified, not only the job's.
@@ -357,6 +369,7 @@ impl<'m> PtzPipeline<'m> {
             last_blob: None,
             blob_gone: 0,
             job_votes: 0,
+            unseen_in_view: 0,
             votes: BTreeMap::new(),
             entered: BTreeSet::new(),
             last_seen: BTreeMap::new(),
@@ -470,12 +483,20 @@ impl<'m> PtzPipeline<'m> {
         }
         if let Job::Classify { track_id, .. } = self.sched.job() {
             let crossed = self.job_votes >= self.cfg.min_votes && self.blob_gone >= self.cfg.blob_gone_frames;
-            if crossed || self.job_votes >= self.cfg.max_votes {
-                let reason = if crossed { "object crossed the view" } else { "enough votes" };
+            let unseen = self.cfg.classify_unseen_frames > 0 && self.unseen_in_view >= self.cfg.classify_unseen_frames;
+            if crossed || unseen || self.job_votes >= self.cfg.max_votes {
+                let reason = if crossed {
+                    "object crossed the view"
+                } else if unseen {
+                    "object in view but not classifiable (no clean blob)"
+                } else {
+                    "enough votes"
+                };
                 let ev = self.sched.classify_done(track_id, t_s, reason);
                 self.finish_classify(track_id, t_s);
                 self.job_votes = 0;
                 self.blob_gone = 0;
+                self.unseen_in_view = 0;
                 self.push_schedule(ev);
             }
         }
@@ -555,6 +576,7 @@ impl<'m> PtzPipeline<'m> {
             }
             self.job_votes = 0;
             self.blob_gone = 0;
+            self.unseen_in_view = 0;
             self.reaims = 0;
         }
     }
@@ -603,6 +625,8 @@ impl<'m> PtzPipeline<'m> {
         let blobs: Vec<Rect> = self.fg.blobs().iter().map(|b| b.bbox).collect();
         let claims = associate(&cands, &blobs, self.cfg.assoc_margin);
         let mut job_seen = None;
+        let job_in_view = cands.iter().any(|(id, _)| Some(*id) == job_track);
+        let mut job_voted = false;
         for (track_id, bi) in claims {
             let b = blobs[bi];
             self.last_seen.insert(track_id, self.frame);
@@ -616,9 +640,11 @@ impl<'m> PtzPipeline<'m> {
             }
             if let (Some(a), true) = (self.classify_blob(frame, b, track_id)?, Some(track_id) == job_track) {
                 self.job_votes += 1;
+                job_voted = true;
                 self.out.classified = Some((b, a));
             }
         }
+        self.unseen_in_view = if job_in_view && !job_voted { self.unseen_in_view + 1 } else { 0 };
         self.last_blob = job_seen;
         if job_seen.is_some() {
             self.blob_gone = 0;
@@ -1144,5 +1170,60 @@ mod follow_tests {
         assert_eq!(a.velocity, Point2::new(1.25, 0.25));
         a.smooth(Point2::new(f64::NAN, 0.0), 0.25);
         assert_eq!(a.velocity, Point2::new(1.25, 0.25));
+    }
+
+    /// A spurious omni track (nothing in the PTZ frames where it is predicted): with the rule, its
+    /// classify job ends once it has stood in the still view without a vote for
+    /// `classify_unseen_frames`; without it, only at `classify_max_s`.
+    fn spurious_job_end(unseen_frames: u32) -> (f64, &'static str) {
+        let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
+        let lut = linear_lut();
+        let home = PtzPose::new(0.0, -30.0, 1.0);
+        let cfg = PtzLoopConfig { home, classify_unseen_frames: unseen_frames, ..Default::default() };
+        let clock = SimClock::new(0.0);
+        let mut driver = SimPtzDriver::builder(clock.clone()).dynamics(PtzDynamics::default()).home(home).build().unwrap();
+        let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+        let frame = BgrImage::new(64, 48);
+        let c = Point2::new(300.0, 250.0);
+        let track = OmniTrack {
+            id: 3,
+            state: TrackState::Confirmed,
+            bbox: Rect::new(c.x - 20.0, c.y - 30.0, 40.0, 60.0),
+            centroid: c,
+            velocity: Point2::new(0.0, 0.0),
+            theta_deg: 0.0,
+            in_region: true,
+            frame_class: None,
+            class: None,
+            votes: [0; 4],
+            blob: None,
+        };
+        for k in 0..200u64 {
+            let t = k as f64 / 25.0;
+            clock.set(t);
+            let mut omni = OmniFrame { frame: k, tracks: vec![track], events: Vec::new() };
+            if k == 0 {
+                omni.events.push(OmniEvent::EnteredRegion { track_id: 3, frame: 0, theta_deg: 0.0, bbox: track.bbox, centroid: c, velocity: track.velocity });
+            }
+            let status = driver.status();
+            let out = ptz.process(t, &omni, &frame, status, &mut driver).unwrap();
+            for e in &out.events {
+                if let PtzEvent::Schedule(ScheduleEvent::Finished { track_id: 3, t_s, reason, .. }) = e {
+                    return (*t_s, reason);
+                }
+            }
+        }
+        panic!("the job never ended");
+    }
+
+    #[test]
+    fn a_classify_job_on_nothing_ends_once_the_object_should_have_been_seen() {
+        let (t, reason) = spurious_job_end(20);
+        assert_eq!(reason, "object in view but not classifiable (no clean blob)");
+        // Move and zoom + warm-up (5 frames) + 20 frames without a vote.
+        assert!(t > 20.0 / 25.0 && t < 2.0, "{t}");
+        let (t, reason) = spurious_job_end(0);
+        assert_eq!(reason, "classify time limit");
+        assert!(t > 4.0, "{t}");
     }
 }
