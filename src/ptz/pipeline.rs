@@ -1185,19 +1185,8 @@ mod follow_tests {
         let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
         let frame = BgrImage::new(64, 48);
         let c = Point2::new(300.0, 250.0);
-        let track = OmniTrack {
-            id: 3,
-            state: TrackState::Confirmed,
-            bbox: Rect::new(c.x - 20.0, c.y - 30.0, 40.0, 60.0),
-            centroid: c,
-            velocity: Point2::new(0.0, 0.0),
-            theta_deg: 0.0,
-            in_region: true,
-            frame_class: None,
-            class: None,
-            votes: [0; 4],
-            blob: None,
-        };
+        let bbox = Rect::new(c.x - 20.0, c.y - 30.0, 40.0, 60.0);
+        let track = OmniTrack { bbox, centroid: c, velocity: Point2::new(0.0, 0.0), ..crate::ptz::scheduler::tests::track(3) };
         for k in 0..200u64 {
             let t = k as f64 / 25.0;
             clock.set(t);

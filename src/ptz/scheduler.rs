@@ -369,13 +369,14 @@ impl Scheduler {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::geom::{Point2, Rect};
     use crate::omni::pipeline::OmniTrack;
     use crate::track::tracker::TrackState;
 
-    fn track(id: u64) -> OmniTrack {
+    /// A confirmed track in the region at omni (5, 5), moving +x (also used by the PTZ loop's tests).
+    pub(crate) fn track(id: u64) -> OmniTrack {
         OmniTrack {
             id,
             state: TrackState::Confirmed,
