@@ -1,5 +1,6 @@
 //! PTZ-side appearance features (DESIGN §3): enlarge the object's box to the classifier's aspect
-//! ratio, crop, resize to the detection window, and compute OpenCV's HOG descriptor.
+//! ratio, crop, resize to the detection window, and compute the HOG descriptor — ours
+//! ([`super::hog_fast`]), equal to OpenCV's `HOGDescriptor`, which stays as [`HogBackend::OpenCv`].
 //!
 //! Windows (W x H): 120x120 for pedestrian/motorcycle (1764 features) and 300x120 for car/van
 //! (4788 features); block 30x30, block stride 15x15, cell 15x15, 9 unsigned orientation bins,
@@ -10,6 +11,7 @@
 //! centre (the SVM is trained on centred objects), and zero padding would add a strong straight
 //! edge that HOG would see as part of the object.
 
+use super::hog_fast::FastHog;
 use super::ClassifyError;
 use crate::geom::Rect;
 use crate::image::{BgrImage, GrayImage};
@@ -31,10 +33,10 @@ pub enum HogWindow {
 }
 
 /// Block, stride and cell side (pixels) and orientation bins, as the paper.
-const BLOCK: i32 = 30;
-const STRIDE: i32 = 15;
-const CELL: i32 = 15;
-const BINS: i32 = 9;
+pub(crate) const BLOCK: i32 = 30;
+pub(crate) const STRIDE: i32 = 15;
+pub(crate) const CELL: i32 = 15;
+pub(crate) const BINS: i32 = 9;
 
 impl HogWindow {
     /// (width, height) in pixels.
@@ -165,49 +167,76 @@ pub fn gray_from_mat(m: &Mat) -> Result<GrayImage, ClassifyError> {
     Ok(GrayImage { width: m.cols() as usize, height: m.rows() as usize, data })
 }
 
-/// OpenCV's HOG for one window type, with reusable buffers (one per thread: not `Sync`).
+/// Which code computes the descriptor. Both give the same numbers (to float rounding); OpenCV's
+/// is kept as the reference of the equality tests and the baseline of the benches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HogBackend {
+    /// [`FastHog`]: separable cell sums, ~10x faster than OpenCV's.
+    Ours,
+    /// OpenCV's `HOGDescriptor::compute`.
+    OpenCv,
+}
+
+enum Engine {
+    Ours(FastHog),
+    OpenCv { hog: HOGDescriptor, out: Vector<f32> },
+}
+
+/// The HOG of one window type, with reusable buffers (one per thread: not `Sync`).
 pub struct HogExtractor {
     window: HogWindow,
-    hog: HOGDescriptor,
-    out: Vector<f32>,
+    engine: Engine,
+    /// Copy of a non-continuous window's bytes.
+    bytes: Vec<u8>,
 }
 
 impl HogExtractor {
+    /// Our descriptor ([`HogBackend::Ours`]).
     pub fn new(window: HogWindow) -> Result<Self, ClassifyError> {
+        Self::with_backend(window, HogBackend::Ours)
+    }
+
+    pub fn with_backend(window: HogWindow, backend: HogBackend) -> Result<Self, ClassifyError> {
         let (w, h) = window.size();
-        let hog = HOGDescriptor::new(
-            Size::new(w as i32, h as i32),
-            Size::new(BLOCK, BLOCK),
-            Size::new(STRIDE, STRIDE),
-            Size::new(CELL, CELL),
-            BINS,
-            1,    // derivative aperture
-            -1.0, // Gaussian block weighting: OpenCV default sigma
-            HOGDescriptor_HistogramNormType::L2Hys,
-            0.2,   // L2-Hys clip
-            false, // gamma correction
-            64,    // detection pyramid levels (unused here)
-            false, // unsigned gradients, as Dalal & Triggs
-        )
-        .map_err(cv("creating the HOG descriptor"))?;
-        let len = hog.get_descriptor_size().map_err(cv("HOG descriptor size"))?;
+        let (engine, len) = match backend {
+            HogBackend::Ours => {
+                let f = FastHog::new(w, h)?;
+                let len = f.len();
+                (Engine::Ours(f), len)
+            }
+            HogBackend::OpenCv => {
+                let hog = opencv_hog(window)?;
+                let len = hog.get_descriptor_size().map_err(cv("HOG descriptor size"))?;
+                (Engine::OpenCv { hog, out: Vector::new() }, len)
+            }
+        };
         if len != window.feature_len() {
             return Err(ClassifyError::FeatureLength {
-                path: "<OpenCV HOGDescriptor>".into(),
+                path: format!("<{backend:?} HOG>").into(),
                 what: format!("{window:?} descriptor"),
                 expected: window.feature_len(),
                 found: len,
             });
         }
-        Ok(Self { window, hog, out: Vector::new() })
+        Ok(Self { window, engine, bytes: Vec::new() })
     }
 
     pub fn window(&self) -> HogWindow {
         self.window
     }
 
-    /// HOG of an image already of the window's size (8-bit grey).
-    pub fn compute_window(&mut self, win: &Mat) -> Result<Vec<f32>, ClassifyError> {
+    pub fn backend(&self) -> HogBackend {
+        match self.engine {
+            Engine::Ours(_) => HogBackend::Ours,
+            Engine::OpenCv { .. } => HogBackend::OpenCv,
+        }
+    }
+
+    /// HOG of an image already of the window's size (8-bit grey). The border is reflected
+    /// within `win` (for a `Mat` that is a view into a larger image OpenCV would read the
+    /// pixels around the view instead; pass a whole `Mat` for equal results).
+    pub fn compute_window(&mut self, win: &(impl MatTraitConst + core::ToInputArray)) -> Result<Vec<f32>, ClassifyError> {
         let (w, h) = self.window.size();
         if win.cols() as usize != w || win.rows() as usize != h {
             return Err(ClassifyError::Input(format!(
@@ -216,10 +245,29 @@ impl HogExtractor {
                 win.rows()
             )));
         }
-        self.hog
-            .compute(win, &mut self.out, Size::default(), Size::default(), &Vector::new())
-            .map_err(cv("computing HOG"))?;
-        let v = self.out.to_vec();
+        if win.typ() != core::CV_8UC1 {
+            return Err(ClassifyError::Input(format!("HOG needs an 8-bit grey window, got OpenCV type {}", win.typ())));
+        }
+        let v = match &mut self.engine {
+            Engine::Ours(f) => {
+                let bytes = if win.is_continuous() {
+                    win.data_bytes().map_err(cv("reading the HOG window"))?
+                } else {
+                    self.bytes.clear();
+                    for r in 0..h as i32 {
+                        self.bytes.extend_from_slice(&win.at_row::<u8>(r).map_err(cv("reading the HOG window"))?[..w]);
+                    }
+                    &self.bytes
+                };
+                let mut v = vec![0.0f32; f.len()];
+                f.compute(bytes, &mut v)?;
+                v
+            }
+            Engine::OpenCv { hog, out } => {
+                hog.compute(win, out, Size::default(), Size::default(), &Vector::new()).map_err(cv("computing HOG"))?;
+                out.to_vec()
+            }
+        };
         if v.len() != self.window.feature_len() {
             return Err(ClassifyError::Input(format!("HOG gave {} values, expected {}", v.len(), self.window.feature_len())));
         }
@@ -239,6 +287,26 @@ impl HogExtractor {
     }
 }
 
+/// OpenCV's descriptor for `window` with the paper's parameters.
+fn opencv_hog(window: HogWindow) -> Result<HOGDescriptor, ClassifyError> {
+    let (w, h) = window.size();
+    HOGDescriptor::new(
+        Size::new(w as i32, h as i32),
+        Size::new(BLOCK, BLOCK),
+        Size::new(STRIDE, STRIDE),
+        Size::new(CELL, CELL),
+        BINS,
+        1,    // derivative aperture
+        -1.0, // Gaussian block weighting: OpenCV default sigma
+        HOGDescriptor_HistogramNormType::L2Hys,
+        0.2,   // L2-Hys clip
+        false, // gamma correction
+        64,    // detection pyramid levels (unused here)
+        false, // unsigned gradients, as Dalal & Triggs
+    )
+    .map_err(cv("creating the HOG descriptor"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -254,6 +322,108 @@ mod tests {
             assert_eq!(f.len(), w.feature_len());
             assert!(f.iter().all(|v| v.is_finite() && *v >= 0.0));
         }
+    }
+
+    /// Test windows: noise, ramps at many angles (every pixel on one orientation, many on bin
+    /// edges), a saturated checkerboard, flat, and a blurred drawn scene with noise.
+    fn test_windows(w: usize, h: usize) -> Vec<(String, Mat)> {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut out = Vec::new();
+        let mut from_fn = |name: String, f: &mut dyn FnMut(usize, usize) -> u8| {
+            let mut g = GrayImage::new(w, h);
+            for y in 0..h {
+                for x in 0..w {
+                    g.set(x, y, f(x, y));
+                }
+            }
+            out.push((name, gray_mat(&g).unwrap().try_clone().unwrap()));
+        };
+        for seed in 0..3 {
+            let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            from_fn(format!("noise{seed}"), &mut |_, _| r.gen());
+        }
+        for deg in [0.0f64, 10.0, 20.0, 30.0, 45.0, 90.0, 100.0, 135.0, 170.0, 200.0, 333.0] {
+            let (c, s) = (deg.to_radians().cos(), deg.to_radians().sin());
+            from_fn(format!("ramp{deg}"), &mut |x, y| ((x as f64 * c + y as f64 * s) * 1.7).rem_euclid(256.0) as u8);
+        }
+        from_fn("checker".into(), &mut |x, y| if (x / 7 + y / 5) % 2 == 0 { 0 } else { 255 });
+        from_fn("flat".into(), &mut |_, _| 128);
+        // A drawn scene: body, wheels, a pole, blurred, with sensor noise.
+        let mut m = Mat::new_rows_cols_with_default(h as i32, w as i32, core::CV_8UC1, core::Scalar::all(90.0)).unwrap();
+        let (wi, hi) = (w as i32, h as i32);
+        imgproc::rectangle(&mut m, core::Rect::new(wi / 5, hi / 4, wi / 2, hi / 3), core::Scalar::all(200.0), -1, imgproc::LINE_8, 0).unwrap();
+        for cx in [wi / 3, 2 * wi / 3] {
+            imgproc::circle(&mut m, core::Point::new(cx, 3 * hi / 4), hi / 8, core::Scalar::all(20.0), -1, imgproc::LINE_AA, 0).unwrap();
+        }
+        imgproc::line(&mut m, core::Point::new(wi - 10, 0), core::Point::new(wi - 25, hi), core::Scalar::all(240.0), 3, imgproc::LINE_AA, 0).unwrap();
+        let mut blurred = Mat::default();
+        imgproc::gaussian_blur_def(&m, &mut blurred, Size::new(5, 5), 1.5).unwrap();
+        for v in blurred.data_bytes_mut().unwrap() {
+            *v = (*v as i32 + rng.gen_range(-6..=6)).clamp(0, 255) as u8;
+        }
+        out.push(("scene".into(), blurred));
+        out
+    }
+
+    #[test]
+    fn ours_equals_opencvs_descriptor_on_both_windows() {
+        for window in [HogWindow::Square120, HogWindow::Wide300x120] {
+            let (w, h) = window.size();
+            let mut ours = HogExtractor::new(window).unwrap();
+            let mut cvh = HogExtractor::with_backend(window, HogBackend::OpenCv).unwrap();
+            assert_eq!((ours.backend(), cvh.backend()), (HogBackend::Ours, HogBackend::OpenCv));
+            let mut worst = 0.0f32;
+            for (name, img) in test_windows(w, h) {
+                let (a, b) = (ours.compute_window(&img).unwrap(), cvh.compute_window(&img).unwrap());
+                assert_eq!(a.len(), b.len());
+                let (i, d) = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).enumerate().fold((0, 0.0f32), |m, (i, d)| if d > m.1 { (i, d) } else { m });
+                assert!(d <= 1e-3, "{window:?} {name}: element {i} ours {} OpenCV {} (|diff| {d})", a[i], b[i]);
+                worst = worst.max(d);
+                if name != "flat" {
+                    assert!(b.iter().any(|&v| v > 0.01), "{window:?} {name}: a test image without gradient");
+                }
+            }
+            println!("{window:?}: largest |ours - OpenCV| over the test windows {worst:e}");
+        }
+    }
+
+    #[test]
+    fn ours_equals_opencv_through_the_crop_at_borders() {
+        let (w, h) = (400usize, 300usize);
+        let mut img = GrayImage::new(w, h);
+        for y in 0..h {
+            for x in 0..w {
+                img.set(x, y, (((x as f64 * 0.11).sin() + (y as f64 * 0.07).cos()) * 60.0 + 128.0 + ((x * 31 + y * 17) % 23) as f64) as u8);
+            }
+        }
+        let boxes = [Rect::new(100.0, 100.0, 60.0, 40.0), Rect::new(-20.0, 250.0, 90.0, 80.0), Rect::new(380.5, 3.5, 11.0, 31.0)];
+        for window in [HogWindow::Square120, HogWindow::Wide300x120] {
+            let mut ours = HogExtractor::new(window).unwrap();
+            let mut cvh = HogExtractor::with_backend(window, HogBackend::OpenCv).unwrap();
+            for b in boxes {
+                let (x, y) = (ours.extract(&img, b).unwrap(), cvh.extract(&img, b).unwrap());
+                let d = x.iter().zip(&y).map(|(p, q)| (p - q).abs()).fold(0.0f32, f32::max);
+                assert!(d <= 1e-3, "{window:?} {b:?}: max |diff| {d}");
+            }
+            // Outside the frame and non-finite: errors from both.
+            for bad in [Rect::new(500.0, 10.0, 20.0, 20.0), Rect::new(10.0, f64::INFINITY, 20.0, 20.0), Rect::new(10.0, 10.0, f64::NAN, 20.0)] {
+                assert!(ours.extract(&img, bad).is_err() && cvh.extract(&img, bad).is_err(), "{bad:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_window_view_gives_the_descriptor_of_its_copy() {
+        // A non-continuous Mat (a view into a wider image) is read row by row.
+        let (name, big) = test_windows(330, 150).pop().unwrap();
+        let view = Mat::roi(&big, core::Rect::new(17, 11, 300, 120)).unwrap();
+        assert!(!view.is_continuous());
+        let copy = view.try_clone().unwrap();
+        let mut ours = HogExtractor::new(HogWindow::Wide300x120).unwrap();
+        assert_eq!(ours.compute_window(&view).unwrap(), ours.compute_window(&copy).unwrap(), "{name}");
+        let colour = Mat::new_rows_cols_with_default(120, 300, core::CV_8UC3, core::Scalar::all(0.0)).unwrap();
+        assert!(ours.compute_window(&colour).is_err());
     }
 
     #[test]
