@@ -77,10 +77,11 @@ fn ptz(c: &mut Criterion) {
     crop(c, &frames, &models);
 }
 
-/// Grey crop → both HOGs → both SVMs for one blob: the grey copy of the crops' region only
-/// (ours) against converting the whole 1024x768 frame to grey first (the baseline).
+/// Grey crop → both HOGs → both SVMs for one blob: ours (grey copy of the crops' region only,
+/// our HOG) against OpenCV's HOG and against converting the whole 1024x768 frame to grey first;
+/// then per window (crop + resize + HOG + SVM, and HOG alone) ours against OpenCV's HOG.
 fn crop(c: &mut Criterion, frames: &[hybridcam::image::BgrImage], models: &PtzClassifier) {
-    use hybridcam::classify::hog::{gray_crop, gray_mat};
+    use hybridcam::classify::hog::{crop_window_mat, gray_crop, gray_mat, HogBackend};
     use hybridcam::classify::svm::{PtzExtractors, PtzRoute};
     use hybridcam::ptz::foreground::ForegroundResult;
     let mut fg = PtzForeground::new(ForegroundParams::default()).unwrap();
@@ -94,16 +95,20 @@ fn crop(c: &mut Criterion, frames: &[hybridcam::image::BgrImage], models: &PtzCl
         .expect("a blob in the bench frames");
     let routes = [PtzRoute::PedestrianMotorcycle, PtzRoute::CarVan];
     let windows = routes.map(|r| r.window());
-    let mut ex = PtzExtractors::new().unwrap();
+    let backends = [("ours", HogBackend::Ours), ("baseline_opencv_hog", HogBackend::OpenCv)];
     let mut g = c.benchmark_group("crop_hog_svm");
     let mut buf = hybridcam::image::GrayImage::new(0, 0);
-    g.bench_function("ours_grey_crop_only", |b| {
-        b.iter(|| {
-            let local = gray_crop(frame, bbox, &windows, &mut buf).unwrap();
-            let m = gray_mat(&buf).unwrap();
-            routes.map(|r| models.svm(r).predict(&ex.for_route(r).extract_mat(&m, local).unwrap()).unwrap().0)
-        })
-    });
+    for (name, backend) in backends {
+        let mut ex = PtzExtractors::with_backend(backend).unwrap();
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let local = gray_crop(frame, bbox, &windows, &mut buf).unwrap();
+                let m = gray_mat(&buf).unwrap();
+                routes.map(|r| models.svm(r).predict(&ex.for_route(r).extract_mat(&m, local).unwrap()).unwrap().0)
+            })
+        });
+    }
+    let mut ex = PtzExtractors::new().unwrap();
     g.bench_function("baseline_grey_whole_frame", |b| {
         b.iter(|| {
             let full = frame.to_gray();
@@ -111,6 +116,26 @@ fn crop(c: &mut Criterion, frames: &[hybridcam::image::BgrImage], models: &PtzCl
             routes.map(|r| models.svm(r).predict(&ex.for_route(r).extract_mat(&m, bbox).unwrap()).unwrap().0)
         })
     });
+    g.finish();
+
+    let mut g = c.benchmark_group("crop_hog_svm_per_window");
+    for r in routes {
+        let (w, h) = r.window().size();
+        let local = gray_crop(frame, bbox, &[r.window()], &mut buf).unwrap();
+        let m = gray_mat(&buf).unwrap();
+        let win = crop_window_mat(&m, local, r.window()).unwrap();
+        for (name, backend) in backends {
+            let mut ex = PtzExtractors::with_backend(backend).unwrap();
+            g.bench_function(format!("{w}x{h}_crop_hog_svm_{name}"), |b| {
+                b.iter(|| {
+                    let local = gray_crop(frame, bbox, &[r.window()], &mut buf).unwrap();
+                    let m = gray_mat(&buf).unwrap();
+                    models.svm(r).predict(&ex.for_route(r).extract_mat(&m, local).unwrap()).unwrap().0
+                })
+            });
+            g.bench_function(format!("{w}x{h}_hog_only_{name}"), |b| b.iter(|| ex.for_route(r).compute_window(&win).unwrap()));
+        }
+    }
     g.finish();
 }
 

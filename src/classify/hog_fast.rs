@@ -16,10 +16,12 @@
 //!     K[hx*2+cx](o) * K[hy*2+cy](p) * vote(15(by+hy) + p, 15(bx+hx) + o)
 //! ```
 //!
-//! which we compute once per 15 x 15 cell, separably: votes of one cell row go into a dense
-//! per-bin buffer (x permuted to cell-major so both passes vectorise), a vertical pass reduces
-//! its 15 rows with the four kernels, a horizontal pass reduces each cell's 15 columns, and each
-//! block adds its four cells' terms. Buffers are kept between calls (no allocation per window).
+//! which we compute once per 15 x 15 cell, separably: each pixel adds its two votes, times the
+//! four vertical kernels' weights at its row (one 4-lane multiply-add per vote), into its
+//! column's `[bin][ky]` sums for the cell row; a horizontal pass reduces each cell's 15 columns
+//! with the four kernels; each block adds its four cells' terms. Buffers are kept between calls
+//! (no allocation per window); where the CPU has AVX2 and FMA the same code runs compiled for
+//! them.
 
 use super::hog::{BINS, BLOCK, CELL, STRIDE};
 use super::ClassifyError;
@@ -28,21 +30,24 @@ const C: usize = CELL as usize;
 const NB: usize = BINS as usize;
 /// Kernels per axis: (block half 0/1) x (cell 0/1 of the block).
 const NK: usize = 4;
-/// Lanes of the passes' inner loops (one AVX register of f32).
-const LANES: usize = 8;
+/// Cells per column chunk: 8 x 15 columns of `[bin][ky]` sums are 17 KB, in L1 with the rest.
+const CHUNK_CELLS: usize = 8;
 /// Values in one block's histogram (2 x 2 cells x bins).
 const BLOCK_LEN: usize = 4 * NB;
 
 const _: () = assert!(BLOCK == 2 * CELL && STRIDE == CELL, "the separable HOG needs block = 2 cells, stride = cell");
 
-/// OpenCV's `fastAtan2` polynomial coefficients (degrees), so angles match its `cartToPolar`.
-const ATAN_P1: f32 = 0.999_787_841_279_480_7 * (180.0 / std::f64::consts::PI) as f32;
-const ATAN_P3: f32 = -0.325_808_397_464_097_5 * (180.0 / std::f64::consts::PI) as f32;
-const ATAN_P5: f32 = 0.155_578_651_846_328_1 * (180.0 / std::f64::consts::PI) as f32;
-const ATAN_P7: f32 = -0.044_326_555_547_921_28 * (180.0 / std::f64::consts::PI) as f32;
-const DEG_TO_RAD: f32 = (std::f64::consts::PI / 180.0) as f32;
-/// Bins per radian for unsigned gradients (OpenCV: `nbins / CV_PI`).
-const ANGLE_SCALE: f32 = (BINS as f64 / std::f64::consts::PI) as f32;
+/// OpenCV's `fastAtan2` polynomial (degrees, so its angles match `cartToPolar`'s), rescaled to
+/// bins: 9 bins per 180°.
+const BINS_PER_DEG: f64 = BINS as f64 / 180.0;
+const DEG_PER_RAD: f64 = 180.0 / std::f64::consts::PI;
+const ATAN_P1: f32 = (0.999_787_841_279_480_7 * DEG_PER_RAD * BINS_PER_DEG) as f32;
+const ATAN_P3: f32 = (-0.325_808_397_464_097_5 * DEG_PER_RAD * BINS_PER_DEG) as f32;
+const ATAN_P5: f32 = (0.155_578_651_846_328_1 * DEG_PER_RAD * BINS_PER_DEG) as f32;
+const ATAN_P7: f32 = (-0.044_326_555_547_921_28 * DEG_PER_RAD * BINS_PER_DEG) as f32;
+/// 90° and 180° in bins.
+const QUARTER: f32 = BINS as f32 / 2.0;
+const HALF: f32 = BINS as f32;
 
 /// HOG of one window size, with its tables and work buffers (one per thread).
 #[derive(Debug, Clone)]
@@ -52,27 +57,26 @@ pub struct FastHog {
     /// Cells across and down.
     nx: usize,
     ny: usize,
-    /// Cells across rounded up to [`LANES`]: the stride of the permuted x axis.
-    nxp: usize,
     /// `K[half * 2 + cell][offset]`: Gaussian block window times bilinear cell weight, one axis.
     kern: [[f32; C]; NK],
-    /// x → (x % 15) * nxp + x / 15 (cell-major position of the column).
-    perm: Vec<usize>,
-    /// Per image row: x and y derivatives, then lower bin and the two votes of each pixel.
+    /// The same, kernel-minor: `kern_t[offset]` = the four kernels' weights at that offset.
+    kern_t: [[f32; NK]; C],
+    /// Runs of offsets in a cell with the same kernels non-zero: (first, end, bit mask).
+    runs: Vec<(usize, usize, u8)>,
+    /// One image row chunk: x and y derivatives, each pixel's lower and upper bin and its votes
+    /// for them.
     dx: Vec<f32>,
     dy: Vec<f32>,
+    bin0: Vec<u32>,
+    bin1: Vec<u32>,
     a0: Vec<f32>,
     a1: Vec<f32>,
-    /// Lower bins of the current cell row's 15 image rows (to clear `dense` after use).
-    bins: Vec<u8>,
-    /// Votes of the current cell row: `[row p][bin][permuted x]`, zero but for the pixels' votes.
-    dense: Vec<f32>,
-    /// Vertical pass: `[ky][bin][permuted x]`.
-    vert: Vec<f32>,
-    /// Horizontal pass for every cell row: `[cell row][ky][kx][bin][cell column]`.
-    cells: Vec<f32>,
+    /// The current cell row chunk's column sums: `[x][bin]`, lanes = the four vertical kernels.
+    vert: Vec<[f32; NK]>,
+    /// Every cell's terms: `[cell row][cell column][bin][kx]`, lanes = ky.
+    cells: Vec<[f32; NK]>,
     #[cfg(target_arch = "x86_64")]
-    avx2: bool,
+    avx2_fma: bool,
 }
 
 impl FastHog {
@@ -85,27 +89,40 @@ impl FastHog {
             )));
         }
         let (nx, ny) = (width / C, height / C);
-        let nxp = nx.div_ceil(LANES) * LANES;
-        let wp = C * nxp;
-        let perm = (0..width).map(|x| (x % C) * nxp + x / C).collect();
+        let chunk = nx.min(CHUNK_CELLS) * C;
+        let kern = kernels();
+        let mut kern_t = [[0.0; NK]; C];
+        for (o, row) in kern_t.iter_mut().enumerate() {
+            for (k, v) in row.iter_mut().enumerate() {
+                *v = kern[k][o];
+            }
+        }
+        let mask = |o: usize| (0..NK).filter(|&k| kern[k][o] != 0.0).fold(0u8, |m, k| m | 1 << k);
+        let mut runs: Vec<(usize, usize, u8)> = Vec::new();
+        for o in 0..C {
+            match runs.last_mut() {
+                Some(r) if r.2 == mask(o) => r.1 = o + 1,
+                _ => runs.push((o, o + 1, mask(o))),
+            }
+        }
         Ok(Self {
             w: width,
             h: height,
             nx,
             ny,
-            nxp,
-            kern: kernels(),
-            perm,
-            dx: vec![0.0; width],
-            dy: vec![0.0; width],
-            a0: vec![0.0; width],
-            a1: vec![0.0; width],
-            bins: vec![0; C * width],
-            dense: vec![0.0; C * NB * wp],
-            vert: vec![0.0; NK * NB * wp],
-            cells: vec![0.0; ny * NK * NK * NB * nx],
+            kern,
+            kern_t,
+            runs,
+            dx: vec![0.0; chunk],
+            dy: vec![0.0; chunk],
+            bin0: vec![0; chunk],
+            bin1: vec![0; chunk],
+            a0: vec![0.0; chunk],
+            a1: vec![0.0; chunk],
+            vert: vec![[0.0; NK]; chunk * NB],
+            cells: vec![[0.0; NK]; ny * nx * NB * NK],
             #[cfg(target_arch = "x86_64")]
-            avx2: std::arch::is_x86_feature_detected!("avx2"),
+            avx2_fma: std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
         })
     }
 
@@ -135,58 +152,98 @@ impl FastHog {
             return Err(ClassifyError::Input(format!("HOG descriptor has {} values, output holds {}", self.len(), out.len())));
         }
         #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: AVX2 was detected on this CPU when `self` was made.
-            unsafe { self.compute_avx2(img, out) };
+        if self.avx2_fma {
+            // SAFETY: AVX2 and FMA were detected on this CPU when `self` was made.
+            unsafe { self.compute_avx2_fma(img, out) };
             return Ok(());
         }
-        self.compute_body(img, out);
+        self.compute_body::<false>(img, out);
         Ok(())
     }
 
-    /// The same code compiled for AVX2 (8-lane loops) where the CPU has it.
+    /// The same code compiled for AVX2 + FMA (8-lane loops, fused multiply-adds).
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn compute_avx2(&mut self, img: &[u8], out: &mut [f32]) {
-        self.compute_body(img, out)
+    #[target_feature(enable = "avx2,fma")]
+    fn compute_avx2_fma(&mut self, img: &[u8], out: &mut [f32]) {
+        self.compute_body::<true>(img, out)
     }
 
     #[inline(always)]
-    fn compute_body(&mut self, img: &[u8], out: &mut [f32]) {
-        let (w, h) = (self.w, self.h);
-        let wp = C * self.nxp;
+    fn compute_body<const FMA: bool>(&mut self, img: &[u8], out: &mut [f32]) {
+        let (w, h, nx) = (self.w, self.h, self.nx);
         for cy in 0..self.ny {
-            for p in 0..C {
-                let y = cy * C + p;
-                // Reflect-101 border, as OpenCV: rows -1 and h read rows 1 and h-2.
-                let up = if y == 0 { 1 } else { y - 1 };
-                let down = if y + 1 == h { h - 2 } else { y + 1 };
-                let row = |r: usize| &img[r * w..(r + 1) * w];
-                gradient_row(row(up), row(y), row(down), &mut self.dx, &mut self.dy, &mut self.a0, &mut self.a1, &mut self.bins[p * w..(p + 1) * w]);
-                let dense = &mut self.dense[p * NB * wp..(p + 1) * NB * wp];
-                let bins = &self.bins[p * w..(p + 1) * w];
-                for x in 0..w {
-                    let (b0, xp) = (bins[x] as usize, self.perm[x]);
-                    let b1 = if b0 + 1 == NB { 0 } else { b0 + 1 };
-                    dense[b0 * wp + xp] = self.a0[x];
-                    dense[b1 * wp + xp] = self.a1[x];
+            // Column chunks of at most CHUNK_CELLS cells keep the column sums in L1.
+            for cx0 in (0..nx).step_by(CHUNK_CELLS) {
+                let cx1 = (cx0 + CHUNK_CELLS).min(nx);
+                let (x0, x1) = (cx0 * C, cx1 * C);
+                let vert = &mut self.vert[..(x1 - x0) * NB];
+                vert.fill([0.0; NK]);
+                for p in 0..C {
+                    let y = cy * C + p;
+                    // Reflect-101 border, as OpenCV: rows -1 and h read rows 1 and h-2.
+                    let up = if y == 0 { 1 } else { y - 1 };
+                    let down = if y + 1 == h { h - 2 } else { y + 1 };
+                    let row = |r: usize| &img[r * w..(r + 1) * w];
+                    let n = x1 - x0;
+                    let (bin0, bin1, a0, a1) = (&mut self.bin0[..n], &mut self.bin1[..n], &mut self.a0[..n], &mut self.a1[..n]);
+                    gradient_row::<FMA>(row(up), row(y), row(down), x0, &mut self.dx[..n], &mut self.dy[..n], bin0, bin1, a0, a1);
+                    let kv = self.kern_t[p];
+                    for ((((col, &b0), &b1), &v0), &v1) in vert.chunks_exact_mut(NB).zip(&*bin0).zip(&*bin1).zip(&*a0).zip(&*a1) {
+                        let s = &mut col[b0 as usize];
+                        for k in 0..NK {
+                            s[k] = madd::<FMA>(v0, kv[k], s[k]);
+                        }
+                        let s = &mut col[b1 as usize];
+                        for k in 0..NK {
+                            s[k] = madd::<FMA>(v1, kv[k], s[k]);
+                        }
+                    }
                 }
-            }
-            vertical_pass(&self.dense, &self.kern, wp, &mut self.vert);
-            let cells = &mut self.cells[cy * NK * NK * NB * self.nx..(cy + 1) * NK * NK * NB * self.nx];
-            horizontal_pass(&self.vert, &self.kern, wp, self.nx, self.nxp, cells);
-            // Back to all zeros for the next cell row.
-            for p in 0..C {
-                let dense = &mut self.dense[p * NB * wp..(p + 1) * NB * wp];
-                for (x, &b0) in self.bins[p * w..(p + 1) * w].iter().enumerate() {
-                    let (b0, xp) = (b0 as usize, self.perm[x]);
-                    let b1 = if b0 + 1 == NB { 0 } else { b0 + 1 };
-                    dense[b0 * wp + xp] = 0.0;
-                    dense[b1 * wp + xp] = 0.0;
+                let cells = &mut self.cells[(cy * nx + cx0) * NB * NK..(cy * nx + cx1) * NB * NK];
+                for (cols, dst) in vert.chunks_exact(C * NB).zip(cells.chunks_exact_mut(NB * NK)) {
+                    for (b, dst) in dst.chunks_exact_mut(NK).enumerate() {
+                        let mut acc = [[0.0f32; NK]; NK];
+                        for &(o0, o1, mask) in &self.runs {
+                            match mask {
+                                0b1101 => horizontal::<0b1101, FMA>(cols, b, o0..o1, &self.kern, &mut acc),
+                                0b1011 => horizontal::<0b1011, FMA>(cols, b, o0..o1, &self.kern, &mut acc),
+                                0b1001 => horizontal::<0b1001, FMA>(cols, b, o0..o1, &self.kern, &mut acc),
+                                _ => horizontal::<0b1111, FMA>(cols, b, o0..o1, &self.kern, &mut acc),
+                            }
+                        }
+                        dst.copy_from_slice(&acc);
+                    }
                 }
             }
         }
-        assemble_blocks(&self.cells, self.nx, self.ny, out);
+        assemble_blocks(&self.cells, nx, self.ny, out);
+    }
+}
+
+/// a * b + c, fused where the code is compiled for FMA.
+#[inline(always)]
+fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
+    if FMA {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// Adds columns `os` of one cell (`cols` = `[offset][bin]`, lanes ky) for bin `b` into
+/// `acc[kx]` with the kernels of `MASK`.
+#[inline(always)]
+fn horizontal<const MASK: u8, const FMA: bool>(cols: &[[f32; NK]], b: usize, os: std::ops::Range<usize>, kern: &[[f32; C]; NK], acc: &mut [[f32; NK]; NK]) {
+    for o in os {
+        let v = cols[o * NB + b];
+        for (kx, acc) in acc.iter_mut().enumerate() {
+            if MASK & (1 << kx) != 0 {
+                let k = kern[kx][o];
+                for l in 0..NK {
+                    acc[l] = madd::<FMA>(k, v[l], acc[l]);
+                }
+            }
+        }
     }
 }
 
@@ -218,101 +275,85 @@ fn kernels() -> [[f32; C]; NK] {
     k
 }
 
-/// One image row: centred derivatives, magnitude, OpenCV's angle and its linear split between
-/// the two nearest of the 9 bins (`bins` = lower bin, `a0`/`a1` = its and the next bin's vote).
+/// Columns `x0 .. x0 + n` of one image row (`n` = the outputs' length): centred derivatives,
+/// magnitude, OpenCV's angle (in bins, folded to 0..180° as unsigned gradients are) and its
+/// linear split between the two nearest of the 9 bins (`bin0`/`bin1` = lower and upper bin,
+/// `a0`/`a1` = their votes).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn gradient_row(up: &[u8], cur: &[u8], down: &[u8], dx: &mut [f32], dy: &mut [f32], a0: &mut [f32], a1: &mut [f32], bins: &mut [u8]) {
-    let w = cur.len();
-    let (up, down, dx, dy, a0, a1, bins) = (&up[..w], &down[..w], &mut dx[..w], &mut dy[..w], &mut a0[..w], &mut a1[..w], &mut bins[..w]);
-    // Reflect-101: columns -1 and w read columns 1 and w-2, so dx is 0 at both ends.
-    dx[0] = 0.0;
-    dx[w - 1] = 0.0;
-    for ((d, &r), &l) in dx[1..w - 1].iter_mut().zip(&cur[2..]).zip(&cur[..w - 2]) {
+fn gradient_row<const FMA: bool>(
+    up: &[u8],
+    cur: &[u8],
+    down: &[u8],
+    x0: usize,
+    dx: &mut [f32],
+    dy: &mut [f32],
+    bin0: &mut [u32],
+    bin1: &mut [u32],
+    a0: &mut [f32],
+    a1: &mut [f32],
+) {
+    let (w, n) = (cur.len(), dx.len());
+    let (up, down, dy, bin0, bin1, a0, a1) = (&up[x0..x0 + n], &down[x0..x0 + n], &mut dy[..n], &mut bin0[..n], &mut bin1[..n], &mut a0[..n], &mut a1[..n]);
+    // Reflect-101: columns -1 and w read columns 1 and w-2, so dx is 0 at both image ends.
+    let (i0, i1) = (x0.max(1), (x0 + n).min(w - 1));
+    for ((d, &r), &l) in dx[i0 - x0..i1 - x0].iter_mut().zip(&cur[i0 + 1..i1 + 1]).zip(&cur[i0 - 1..i1 - 1]) {
         *d = f32::from(r) - f32::from(l);
     }
-    for x in 0..w {
+    if x0 == 0 {
+        dx[0] = 0.0;
+    }
+    if x0 + n == w {
+        dx[n - 1] = 0.0;
+    }
+    for x in 0..n {
         dy[x] = f32::from(down[x]) - f32::from(up[x]);
     }
-    for x in 0..w {
+    // Adding and subtracting 1.5 * 2^23 rounds to an integer (|t| < 2^22) with float ops only,
+    // which vectorise without SSE4.1's round; adding 2^23 to a small whole float puts it in
+    // the low mantissa bits (a vectorisable float-to-int for 0..=15).
+    const ROUND: f32 = 12_582_912.0;
+    const TO_INT: f32 = 8_388_608.0;
+    for x in 0..n {
         let (gx, gy) = (dx[x], dy[x]);
-        let mag = (gx * gx + gy * gy).sqrt();
-        // OpenCV's atan_f32 (degrees), then its scaling to radians and to bins.
+        let mag = madd::<FMA>(gx, gx, gy * gy).sqrt();
+        // OpenCV's atan_f32 of the first quadrant (ax >= ay: the polynomial; else 90° minus it).
         let (ax, ay) = (gx.abs(), gy.abs());
         let steep = ax < ay;
         let (lo, hi) = if steep { (ax, ay) } else { (ay, ax) };
         let c = lo / (hi + f64::EPSILON as f32);
         let cc = c * c;
-        let mut a = (((ATAN_P7 * cc + ATAN_P5) * cc + ATAN_P3) * cc + ATAN_P1) * c;
-        a = if steep { 90.0 - a } else { a };
-        a = if gx < 0.0 { 180.0 - a } else { a };
-        a = if gy < 0.0 { 360.0 - a } else { a };
-        let t = (a * DEG_TO_RAD) * ANGLE_SCALE - 0.5;
-        // floor(t) for t in [-0.5, 17.5]: truncation of the positive t + 1.
-        let lower = (t + 1.0) as i32 - 1;
-        let frac = t - lower as f32;
+        let mut a = madd::<FMA>(madd::<FMA>(madd::<FMA>(ATAN_P7, cc, ATAN_P5), cc, ATAN_P3), cc, ATAN_P1) * c;
+        a = if steep { QUARTER - a } else { a };
+        // OpenCV's 180° - a (x < 0) and 360° - a (y < 0) modulo 180°: 180° - a when exactly
+        // one is negative (the products of these integers are exact).
+        a = if gx * gy < 0.0 { HALF - a } else { a };
+        let t = a - 0.5;
+        let lower = if FMA {
+            t.floor()
+        } else {
+            let r = (t + ROUND) - ROUND;
+            if r > t {
+                r - 1.0
+            } else {
+                r
+            }
+        };
+        let frac = t - lower;
         a0[x] = mag * (1.0 - frac);
         a1[x] = mag * frac;
-        let b = if lower < 0 { lower + NB as i32 } else if lower >= NB as i32 { lower - NB as i32 } else { lower };
-        bins[x] = b as u8;
-    }
-}
-
-/// `vert[ky][bin][x'] = sum over p of K[ky][p] * dense[p][bin][x']`, 8 lanes at a time with the
-/// four kernels' sums kept in registers over the 15 rows.
-#[inline(always)]
-fn vertical_pass(dense: &[f32], kern: &[[f32; C]; NK], wp: usize, vert: &mut [f32]) {
-    for b in 0..NB {
-        for xc in (0..wp).step_by(LANES) {
-            let mut acc = [[0.0f32; LANES]; NK];
-            for p in 0..C {
-                let base = (p * NB + b) * wp + xc;
-                let r = &dense[base..base + LANES];
-                for (k, acc) in acc.iter_mut().enumerate() {
-                    let kw = kern[k][p];
-                    for l in 0..LANES {
-                        acc[l] += kw * r[l];
-                    }
-                }
-            }
-            for (k, acc) in acc.iter().enumerate() {
-                let base = (k * NB + b) * wp + xc;
-                vert[base..base + LANES].copy_from_slice(acc);
-            }
-        }
-    }
-}
-
-/// `cells[ky][kx][bin][cell x] = sum over o of K[kx][o] * vert[ky][bin][o * nxp + cell x]`:
-/// the permuted x axis makes each cell's 15 columns 15 contiguous runs of `nxp` values.
-#[inline(always)]
-fn horizontal_pass(vert: &[f32], kern: &[[f32; C]; NK], wp: usize, nx: usize, nxp: usize, cells: &mut [f32]) {
-    for ky in 0..NK {
-        for b in 0..NB {
-            let src = &vert[(ky * NB + b) * wp..(ky * NB + b + 1) * wp];
-            for (kx, kw) in kern.iter().enumerate() {
-                let dst = &mut cells[((ky * NK + kx) * NB + b) * nx..((ky * NK + kx) * NB + b + 1) * nx];
-                for sc in (0..nxp).step_by(LANES) {
-                    let mut acc = [0.0f32; LANES];
-                    for (o, &k) in kw.iter().enumerate() {
-                        let r = &src[o * nxp + sc..o * nxp + sc + LANES];
-                        for l in 0..LANES {
-                            acc[l] += k * r[l];
-                        }
-                    }
-                    let n = LANES.min(nx - sc);
-                    dst[sc..sc + n].copy_from_slice(&acc[..n]);
-                }
-            }
-        }
+        // t is in [-0.5, 8.5]: only -1 wraps (to 8), and only 8's upper bin (to 0).
+        let b0 = if lower < 0.0 { lower + NB as f32 } else { lower };
+        let b1 = if b0 == (NB - 1) as f32 { 0.0 } else { b0 + 1.0 };
+        bin0[x] = (b0 + TO_INT).to_bits() & 15;
+        bin1[x] = (b1 + TO_INT).to_bits() & 15;
     }
 }
 
 /// Each block's 36 values from its four cells' terms, L2-Hys normalised, in OpenCV's order.
 #[inline(always)]
-fn assemble_blocks(cells: &[f32], nx: usize, ny: usize, out: &mut [f32]) {
-    let row_len = NK * NK * NB * nx;
-    let at = |cy: usize, ky: usize, kx: usize, b: usize, cx: usize| cells[cy * row_len + ((ky * NK + kx) * NB + b) * nx + cx];
+fn assemble_blocks(cells: &[[f32; NK]], nx: usize, ny: usize, out: &mut [f32]) {
+    let at = |cy: usize, ky: usize, kx: usize, b: usize, cx: usize| cells[((cy * nx + cx) * NB + b) * NK + kx][ky];
     let nby = ny - 1;
     for bx in 0..nx - 1 {
         for by in 0..nby {
@@ -370,6 +411,23 @@ mod tests {
         // Right half: cell 1 always, cell 0 for offsets 0..=6 only.
         assert!(k[3].iter().all(|&v| v > 0.0));
         assert!(k[2][..7].iter().all(|&v| v > 0.0) && k[2][7..].iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn portable_and_avx2_code_agree() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for (w, h) in [(120, 120), (300, 120), (45, 30)] {
+            let img: Vec<u8> = (0..w * h).map(|i| if i % 7 == 0 { rng.gen() } else { ((i % w) * 3 + (i / w) * 5) as u8 }).collect();
+            let mut fast = FastHog::new(w, h).unwrap();
+            let mut a = vec![0.0; fast.len()];
+            fast.compute(&img, &mut a).unwrap();
+            let mut b = vec![0.0; fast.len()];
+            fast.compute_body::<false>(&img, &mut b);
+            let d = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            assert!(d < 1e-5, "{w}x{h}: max |diff| {d}");
+            assert!(a.iter().any(|&v| v > 0.05));
+        }
     }
 
     #[test]

@@ -20,7 +20,7 @@
 //! `pedestrian_motorcycle`, positive `car_van`, one feature: H/W). A decision value > 0 means
 //! the positive label.
 
-use super::hog::{HogExtractor, HogWindow};
+use super::hog::{HogBackend, HogExtractor, HogWindow};
 use super::ClassifyError;
 use crate::class::ObjectClass;
 use crate::geom::Rect;
@@ -518,7 +518,14 @@ pub struct PtzExtractors {
 
 impl PtzExtractors {
     pub fn new() -> Result<Self, ClassifyError> {
-        Ok(Self { square: HogExtractor::new(HogWindow::Square120)?, wide: HogExtractor::new(HogWindow::Wide300x120)? })
+        Self::with_backend(HogBackend::Ours)
+    }
+    /// With OpenCV's HOG ([`HogBackend::OpenCv`]) for the benches' baseline.
+    pub fn with_backend(backend: HogBackend) -> Result<Self, ClassifyError> {
+        Ok(Self {
+            square: HogExtractor::with_backend(HogWindow::Square120, backend)?,
+            wide: HogExtractor::with_backend(HogWindow::Wide300x120, backend)?,
+        })
     }
     /// The extractor of `route`'s window.
     pub fn for_route(&mut self, route: PtzRoute) -> &mut HogExtractor {

@@ -8,7 +8,7 @@
 
 use crate::classify::svm::{PtzClassifier, PtzExtractors, PtzRoute};
 use crate::classify::ClassifyError;
-use crate::classify::hog::{gray_crop, gray_mat};
+use crate::classify::hog::{gray_crop, gray_mat, HogBackend};
 use crate::image::{BgrImage, GrayImage};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::sim::scenario::Scenario;
@@ -51,6 +51,9 @@ pub struct PtzBenchReport {
     pub baseline_ms_per_frame: f64,
     pub baseline_classified_frames: usize,
     pub speedup: f64,
+    /// Our loop with OpenCV's HOG instead of ours (the HOG baseline), same frames.
+    pub opencv_hog_fps: f64,
+    pub opencv_hog_ms_per_crop: f64,
 }
 
 /// `n` still PTZ frames of the scenario at its home pose (after `skip_s` of traffic).
@@ -83,7 +86,19 @@ pub struct PtzFrameLoop<'m> {
 
 impl<'m> PtzFrameLoop<'m> {
     pub fn new(params: ForegroundParams, models: &'m PtzClassifier) -> Result<Self, PtzBenchError> {
-        Ok(Self { fg: PtzForeground::new(params)?, ex: PtzExtractors::new()?, models, crop: GrayImage::new(0, 0), times: [Duration::ZERO; 4], classified: 0 })
+        Self::with_hog(params, models, HogBackend::Ours)
+    }
+
+    /// With the HOG of `hog` (OpenCV's for the HOG baseline).
+    pub fn with_hog(params: ForegroundParams, models: &'m PtzClassifier, hog: HogBackend) -> Result<Self, PtzBenchError> {
+        Ok(Self {
+            fg: PtzForeground::new(params)?,
+            ex: PtzExtractors::with_backend(hog)?,
+            models,
+            crop: GrayImage::new(0, 0),
+            times: [Duration::ZERO; 4],
+            classified: 0,
+        })
     }
 
     /// One still frame; returns the classes the two SVMs gave its largest blob, if any.
@@ -139,8 +154,8 @@ fn time_loop(lp: &mut PtzFrameLoop, input: &[BgrImage], frames: usize) -> Result
     Ok(t.elapsed().as_secs_f64())
 }
 
-/// Times our loop (MOG2 at `params.downscale`) and the full-resolution baseline on the same
-/// frames, one thread, one after the other.
+/// Times our loop (MOG2 at `params.downscale`), the full-resolution baseline and our loop with
+/// OpenCV's HOG on the same frames, one thread, one after the other.
 pub fn run(input: &[BgrImage], models: &PtzClassifier, params: ForegroundParams, frames: usize) -> Result<PtzBenchReport, PtzBenchError> {
     opencv::core::set_num_threads(1)?;
     let n = frames.max(1);
@@ -148,9 +163,11 @@ pub fn run(input: &[BgrImage], models: &PtzClassifier, params: ForegroundParams,
     let ours_s = time_loop(&mut ours, input, n)?;
     let mut base = PtzFrameLoop::new(ForegroundParams { downscale: 1, ..params }, models)?;
     let base_s = time_loop(&mut base, input, n)?;
+    let mut cv_hog = PtzFrameLoop::with_hog(params, models, HogBackend::OpenCv)?;
+    let cv_hog_s = time_loop(&mut cv_hog, input, n)?;
     let ms = |d: Duration| d.as_secs_f64() * 1e3 / n as f64;
     let stages = ["mog2", "crop", "hog", "svm"].iter().zip(ours.times).map(|(k, d)| (k.to_string(), ms(d))).collect();
-    let crop_ms = (ours.times[1] + ours.times[2] + ours.times[3]).as_secs_f64() * 1e3 / ours.classified.max(1) as f64;
+    let crop_ms = |lp: &PtzFrameLoop| (lp.times[1] + lp.times[2] + lp.times[3]).as_secs_f64() * 1e3 / lp.classified.max(1) as f64;
     let (w, h) = input.first().map_or((0, 0), |f| (f.width, f.height));
     Ok(PtzBenchReport {
         width: w,
@@ -160,11 +177,13 @@ pub fn run(input: &[BgrImage], models: &PtzClassifier, params: ForegroundParams,
         ms_per_frame: ours_s * 1e3 / n as f64,
         stages,
         classified_frames: ours.classified,
-        ms_per_crop: crop_ms,
+        ms_per_crop: crop_ms(&ours),
         baseline_fps: n as f64 / base_s,
         baseline_ms_per_frame: base_s * 1e3 / n as f64,
         baseline_classified_frames: base.classified,
         speedup: base_s / ours_s,
+        opencv_hog_fps: n as f64 / cv_hog_s,
+        opencv_hog_ms_per_crop: crop_ms(&cv_hog),
     })
 }
 
