@@ -172,14 +172,14 @@ pub fn gray_from_mat(m: &Mat) -> Result<GrayImage, ClassifyError> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HogBackend {
-    /// [`FastHog`]: separable cell sums, ~10x faster than OpenCV's.
+    /// [`FastHog`]: separable cell sums, ~2.8x faster than OpenCV's (benches/ptz.rs).
     Ours,
     /// OpenCV's `HOGDescriptor::compute`.
     OpenCv,
 }
 
 enum Engine {
-    Ours(FastHog),
+    Ours(Box<FastHog>),
     OpenCv { hog: HOGDescriptor, out: Vector<f32> },
 }
 
@@ -203,7 +203,7 @@ impl HogExtractor {
             HogBackend::Ours => {
                 let f = FastHog::new(w, h)?;
                 let len = f.len();
-                (Engine::Ours(f), len)
+                (Engine::Ours(Box::new(f)), len)
             }
             HogBackend::OpenCv => {
                 let hog = opencv_hog(window)?;

@@ -82,7 +82,7 @@ pub struct FastHog {
 impl FastHog {
     /// A `width` x `height` window; both multiples of the cell and at least one block.
     pub fn new(width: usize, height: usize) -> Result<Self, ClassifyError> {
-        if width % C != 0 || height % C != 0 || width < 2 * C || height < 2 * C {
+        if !width.is_multiple_of(C) || !height.is_multiple_of(C) || width < 2 * C || height < 2 * C {
             return Err(ClassifyError::Input(format!(
                 "HOG window {width}x{height}: sides must be multiples of {C} and at least {}",
                 2 * C
@@ -250,6 +250,7 @@ fn horizontal<const MASK: u8, const FMA: bool>(cols: &[[f32; NK]], b: usize, os:
 /// `K[half * 2 + cell][o]` for block-local coordinate t = 15 * half + o: OpenCV's Gaussian block
 /// window factor exp(-(t - 15)² / (2σ²)), σ = (30 + 30) / 8, times the bilinear weight of cell
 /// `cell` at cell coordinate (t + 0.5) / 15 - 0.5 (zero where the pixel does not reach it).
+#[allow(clippy::needless_range_loop)] // t, o and cell are all used in the formulas
 fn kernels() -> [[f32; C]; NK] {
     let sigma = ((BLOCK + BLOCK) as f64 / 8.0) as f32;
     let scale = 1.0 / (sigma * sigma * 2.0);

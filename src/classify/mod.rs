@@ -5,7 +5,7 @@
 //! - [`dataset`]: the omni training-sample CSV, kNN training from a directory, per-blob and
 //!   per-object confusion matrices, and the H/W-mode / area-scale comparison.
 //! - [`hog`]: crop (enlarge to 1:1 or 1:2.5, pad, resize) + HOG descriptors ([`hog_fast`]: ours,
-//!   equal to OpenCV's and ~10x faster; OpenCV's stays as the reference).
+//!   equal to OpenCV's to float rounding and ~2.8x faster; OpenCV's stays as the reference).
 //! - [`svm`]: binary linear SVMs (pedestrian/motorcycle, car/van, H/W decider), their JSON model
 //!   files, a dual-coordinate-descent trainer (linfa-svm's O(n²) kernel matrix does not fit) and
 //!   box augmentation; [`svm::PtzClassifier`] answers PTZ-only and hybrid for one view.
