@@ -3,7 +3,7 @@
 CARGO ?= cargo
 DEMO_OUT ?= out/demo
 
-.PHONY: demo render test deps bench eval model
+.PHONY: demo render test deps bench eval eval-ptz model
 HYBRIDCAM = $(CARGO) run --release --quiet --bin hybridcam --
 TRAIN_SEEDS ?= 1,2,3,4,5,6
 TEST_SEEDS ?= 101,102,103,104,105,106
@@ -28,6 +28,17 @@ bench: deps
 
 eval: deps
 	$(CARGO) run --release --bin hybridcam -- eval --json
+
+# The PTZ-side figures of the README (issue #4): hybrid classification on four seeds, following a
+# pedestrian (all three leads, HTML report) and cars with and without zoom. About 15 min here.
+EVAL_OUT ?= out/eval
+eval-ptz: deps
+	$(CARGO) build --release --bin hybridcam
+	mkdir -p $(EVAL_OUT)
+	for s in 201 202 203 204; do $(HYBRIDCAM) eval --seconds 120 --seed $$s --json > $(EVAL_OUT)/hybrid_$$s.json || exit 1; done
+	$(HYBRIDCAM) eval --seconds 120 --seed 201 --target-class pedestrian --report $(EVAL_OUT)/follow_pedestrian --json > $(EVAL_OUT)/follow_pedestrian.json
+	$(HYBRIDCAM) eval --seconds 60 --seed 201 --target-class car --report $(EVAL_OUT)/follow_car_zoom --json > $(EVAL_OUT)/follow_car_zoom.json
+	$(HYBRIDCAM) eval --seconds 60 --seed 201 --target-class car --no-follow-zoom --report $(EVAL_OUT)/follow_car_no_zoom --json > $(EVAL_OUT)/follow_car_no_zoom.json
 
 # Rebuilds the shipped omni kNN model from simulated traffic: training samples from TRAIN_SEEDS,
 # held-out samples from TEST_SEEDS (used to pick the H/W mode and report test accuracy).
