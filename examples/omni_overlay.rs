@@ -2,7 +2,8 @@
 //! ground-truth boxes (green) and the confirmed tracks (red; coasting ones orange) drawn on the
 //! frame, next to the cleaned mask — for looking at what the loop does.
 //!
-//! `cargo run --release --example omni_overlay -- MODEL OUT_DIR FRAME [FRAME…]`
+//! `cargo run --release --example omni_overlay -- MODEL OUT_DIR FRAME [FRAME…]` (the scenario's
+//! seed, or the one in the environment variable `SEED`)
 
 use hybridcam::classify::knn::KnnModel;
 use hybridcam::geom::Rect;
@@ -44,7 +45,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(out)?;
     let frames: Vec<u64> = args[3..].iter().map(|a| a.parse()).collect::<Result<_, _>>()?;
     let last = *frames.iter().max().unwrap_or(&0);
-    let scenario = Scenario::load(&Scenario::default_path(), None, &[])?;
+    let seed = std::env::var("SEED").ok().map(|s| s.parse()).transpose()?;
+    let scenario = Scenario::load(&Scenario::default_path(), seed, &[])?;
     let mut sim = Simulator::new(scenario)?;
     let mut pipeline = OmniPipeline::new(omni_config_for(&sim), &model)?;
     let (w, h) = (sim.scenario().omni.width as usize, sim.scenario().omni.height as usize);
