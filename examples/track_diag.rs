@@ -8,7 +8,8 @@
 //! - per missed gt box (FN) and per false-positive track box (FP), the reason class;
 //! - per ID switch, what the object's blob looked like around that frame.
 //!
-//! `cargo run --release --example track_diag -- SECONDS SEED [--verbose]`
+//! `cargo run --release --example track_diag -- SECONDS SEED [--verbose] [KEY=VALUE…]`, the
+//! key-values being tracker configuration fields in TOML (`share_blobs=false`, `max_misses=8`).
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -21,7 +22,7 @@ use hybridcam::lockstep::omni_config_for;
 use hybridcam::omni::pipeline::OmniPipeline;
 use hybridcam::sim::scenario::Scenario;
 use hybridcam::sim::Simulator;
-use hybridcam::track::tracker::TrackState;
+use hybridcam::track::tracker::{Detection, TrackState, Tracker};
 
 /// Share of `a` covered by `b`.
 fn covered(a: &Rect, b: &Rect) -> f64 {
@@ -62,6 +63,11 @@ struct Counts {
     frag_recent_good: u64,
     merged_recent_good: u64,
     none_recent_good: u64,
+    /// Matched confirmed tracks whose box differs from their blob's (box model / fragments):
+    /// [grown, shrunk] × [better, same, worse] IoU with the best-fitting gt box than the blob's.
+    corrections: [[u64; 3]; 2],
+    /// Track-frames spent sharing a blob.
+    shared_frames: u64,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -75,9 +81,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let model = KnnModel::load(Path::new("training/models/knn.json"))?;
     let scenario = Scenario::load(&Scenario::default_path(), Some(seed), &[])?;
     let mut sim = Simulator::new(scenario)?;
-    let cfg = omni_config_for(&sim);
+    let mut cfg = omni_config_for(&sim);
+    let overrides: Vec<&str> = args[3..].iter().filter(|a| a.contains('=')).map(|a| a.as_str()).collect();
+    cfg.tracker = toml::from_str(&overrides.join("\n"))?;
     let min_pixels = cfg.cleanup.min_area * 3 / 2;
     let mut pipeline = OmniPipeline::new(cfg, &model)?;
+    // The same tracker fed the same blobs, for what the pipeline's tracks do not say.
+    let mut shadow = Tracker::new(cfg.tracker)?;
     let (w, h) = (
         sim.scenario().omni.width as usize,
         sim.scenario().omni.height as usize,
@@ -103,6 +113,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             continue;
         }
         let blobs: Vec<Rect> = pipeline.blobs().iter().map(|b| b.bbox).collect();
+        let dets: Vec<Detection> = pipeline.blobs().iter().enumerate().map(|(k, b)| Detection::from_blob(b, k)).collect();
+        let su = shadow.update(&dets);
+        c.shared_frames += su.tracks.iter().filter(|r| r.shared_detection.is_some()).count() as u64;
         let gt: Vec<MotBox> = truth
             .objects
             .iter()
@@ -244,6 +257,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     last_match.insert(g.id, (i, hid));
                 }
             }
+        }
+        for t in tracks.iter().filter(|t| t.state == TrackState::Confirmed) {
+            let Some(b) = t.blob.map(|k| blobs[k]) else { continue };
+            if b == t.bbox {
+                continue;
+            }
+            let best = |r: &Rect| gt.iter().map(|g| g.rect.iou(r)).fold(0.0, f64::max);
+            let (bt, bb) = (best(&t.bbox), best(&b));
+            let kind = if t.bbox.area() > b.area() { 0 } else { 1 };
+            let q = if bt >= 0.5 && bb < 0.5 {
+                0
+            } else if (bt >= 0.5) == (bb >= 0.5) {
+                1
+            } else {
+                2
+            };
+            c.corrections[kind][q] += 1;
         }
         // False positives: unmatched track boxes not on a don't-care box.
         for t in &tracks {

@@ -1,6 +1,7 @@
 //! Multi-object tracking on the omni view: Kalman filters + Hungarian assignment.
 
 pub mod assign;
+pub mod boxmodel;
 pub mod kalman;
 pub mod tracker;
 

@@ -1,5 +1,7 @@
 //! Multi-object tracker: one constant-velocity Kalman filter per track, Hungarian assignment on
-//! Euclidean centroid distance with a gate, tentative → confirmed → coasting → lost life cycle.
+//! Euclidean centroid distance with a gate, tentative → confirmed → coasting → lost life cycle,
+//! plus the blob repairs that background subtraction needs (shared blobs, partial blobs; see
+//! below).
 //!
 //! Per frame ([`Tracker::update`]):
 //! 1. every track predicts one frame ahead (its bbox moves with the prediction);
@@ -9,11 +11,28 @@
 //! 3. the gate of a track is `min(gate_max_px, gate_px + gate_sigmas · σ)`, σ the RMS position
 //!    standard deviation of its prediction: it widens for newborn tracks (unknown velocity) and
 //!    while a track coasts, and stays tight for a steadily tracked one;
-//! 4. unmatched detections start tentative tracks, *except* those whose centroid lies inside the
-//!    predicted bbox of a confirmed track: when a blob splits for a frame (a car's cabin and body
-//!    separated by the background model) the fragment is part of an object we already follow, and
-//!    a tentative born from it would fight that track for detections in the following frames;
-//! 5. a tentative track is confirmed after `confirm_hits` consecutive hits (its birth counts as the
+//! 4. **shared blobs** (`share_blobs`): when the predicted boxes of two or more confirmed tracks
+//!    lie mostly inside one detection's box (`share_cover`), the objects touch or cross in the
+//!    image and the background model returned one blob for them. Giving it to one track (the
+//!    assignment would) makes that track's box and centroid those of the group, and leaves the
+//!    other to coast until it dies or, worse, takes the first blob that leaves the group, which is
+//!    how identities swap when two pedestrians cross. Instead every track of the group *shares*
+//!    the blob: it coasts on its own prediction (velocity and box size kept) and is not counted
+//!    as missed, for up to `max_shared_frames` frames; when the blob
+//!    splits, each track takes the part its prediction points at. (Moving a sharing track's box
+//!    into the blob was tried: a slow pedestrian sharing a passing car's blob was then dragged
+//!    along by the car, and followed the car afterwards.) Two tracks of a group whose
+//!    predicted boxes overlap by IoU ≥ 0.5 at nearly the same velocity follow one object (it was
+//!    born twice, from two overlapping blobs): they do not share, the assignment decides;
+//! 5. **box model** (`box_model`, [`super::boxmodel`]): a confirmed track keeps a smoothed width
+//!    and height of its object; an axis of the measured box much shorter than that (a partial
+//!    blob) is replaced by the model's extent placed at the prediction around the detection, and
+//!    the measured centroid moves with the box; a much longer one is reported but does not
+//!    change the model;
+//! 6. unmatched detections start tentative tracks, *except* those whose centroid lies inside the
+//!    predicted bbox of a confirmed track (`suppress_births_in_tracks`): a fragment of an object
+//!    we already follow would fight that track for detections in the following frames;
+//! 7. a tentative track is confirmed after `confirm_hits` consecutive hits (its birth counts as the
 //!    first) and deleted by its first miss; a confirmed track coasts on its prediction for up to
 //!    `max_misses` consecutive missed frames and is lost at the next miss.
 //!
@@ -22,6 +41,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::assign::{Assignment, Hungarian};
+use super::boxmodel::{BoxModel, FitParams};
 use super::kalman::{CvNoise, KalmanCv};
 use crate::geom::{Point2, Rect};
 use crate::omni::blobs::Blob;
@@ -70,6 +90,25 @@ pub struct TrackerConfig {
     pub max_misses: u32,
     /// Do not start tracks from detections inside a confirmed track's predicted bbox.
     pub suppress_births_in_tracks: bool,
+    /// Confirmed tracks whose predictions lie in one blob share it (module doc, step 4).
+    pub share_blobs: bool,
+    /// Share of a track's predicted box area (0, 1] that must lie inside a blob's box for the
+    /// track to be one of the objects of that blob.
+    pub share_cover: f64,
+    /// Consecutive frames a track may share a blob; later frames in a shared blob are misses.
+    pub max_shared_frames: u32,
+    /// Correct measured boxes that disagree with the track's box model (module doc, step 5).
+    pub box_model: bool,
+    /// A measured extent shorter than this share (0, 1) of the model's is completed to the
+    /// model's: 0.7 keeps the IoU of an uncorrected short axis ≥ 0.7.
+    pub size_tolerance: f64,
+    /// A measured extent under this share (0, `size_tolerance`) of the model's is a piece of a
+    /// merge that split up, not a partial blob: it replaces the model instead of being completed.
+    pub size_min_share: f64,
+    /// Rate (0, 1] of the box model's exponential update from agreeing extents.
+    pub size_alpha: f64,
+    /// Consecutive disagreeing frames after which the detection replaces the model.
+    pub max_size_disagreements: u32,
     /// Kalman noise.
     pub noise: CvNoise,
 }
@@ -83,6 +122,14 @@ impl Default for TrackerConfig {
             confirm_hits: 3,
             max_misses: 5,
             suppress_births_in_tracks: true,
+            share_blobs: true,
+            share_cover: 0.8,
+            max_shared_frames: 50,
+            box_model: true,
+            size_tolerance: 0.7,
+            size_min_share: 0.4,
+            size_alpha: 0.5,
+            max_size_disagreements: 5,
             noise: CvNoise::default(),
         }
     }
@@ -105,10 +152,27 @@ impl TrackerConfig {
         pos("gate_px", self.gate_px)?;
         pos("noise.measurement_std", self.noise.measurement_std)?;
         pos("noise.initial_velocity_std", self.noise.initial_velocity_std)?;
-        for (field, v) in [("gate_sigmas", self.gate_sigmas), ("noise.accel_std", self.noise.accel_std)] {
+        for (field, v) in [
+            ("gate_sigmas", self.gate_sigmas),
+            ("noise.accel_std", self.noise.accel_std),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(bad(field, format!("must be finite and ≥ 0, got {v}")));
             }
+        }
+        for (field, v) in [("share_cover", self.share_cover), ("size_alpha", self.size_alpha)] {
+            if !(v > 0.0 && v <= 1.0) {
+                return Err(bad(field, format!("must be in (0, 1], got {v}")));
+            }
+        }
+        if !(self.size_tolerance > 0.0 && self.size_tolerance < 1.0) {
+            return Err(bad("size_tolerance", format!("must be in (0, 1), got {}", self.size_tolerance)));
+        }
+        if !(self.size_min_share > 0.0 && self.size_min_share < self.size_tolerance) {
+            return Err(bad(
+                "size_min_share",
+                format!("must be in (0, size_tolerance = {}), got {}", self.size_tolerance, self.size_min_share),
+            ));
         }
         if !(self.gate_max_px.is_finite() && self.gate_max_px >= self.gate_px) {
             return Err(bad("gate_max_px", format!("must be finite and ≥ gate_px ({}), got {}", self.gate_px, self.gate_max_px)));
@@ -128,7 +192,8 @@ pub enum TrackState {
     Tentative,
     /// Confirmed and matched this frame.
     Confirmed,
-    /// Confirmed but missed this frame: position and bbox come from the prediction.
+    /// Confirmed but without a detection of its own this frame (missed, or sharing a blob with
+    /// other tracks): position and bbox come from the prediction.
     Coasting,
 }
 
@@ -141,15 +206,19 @@ pub struct TrackReport {
     pub position: Point2,
     /// Filtered velocity (px/frame).
     pub velocity: Point2,
-    /// Last matched detection's bbox; while coasting, moved along with the prediction.
+    /// The object's box: the matched detection's (completed by the box model when partial);
+    /// while coasting, moved along with the prediction.
     pub bbox: Rect,
-    /// Index into this frame's detection slice of the detection matched to the track, if any.
+    /// Index into this frame's detection slice of the detection matched to the track, if any
+    /// (`None` while sharing a blob, whose shape is not the object's).
     pub detection: Option<usize>,
+    /// The detection this track shares with other tracks this frame (module doc, step 4).
+    pub shared_detection: Option<usize>,
     /// Frames with a matched detection, birth included.
     pub hits: u32,
     /// Frames since birth, the birth frame counting as 1.
     pub age: u32,
-    /// Consecutive missed frames (0 when matched this frame).
+    /// Consecutive missed frames (0 when matched this frame; sharing frames are not misses).
     pub misses: u32,
 }
 
@@ -182,13 +251,18 @@ struct Track {
     id: u64,
     kf: KalmanCv,
     bbox: Rect,
-    /// This frame's predicted bbox (before any match), for birth suppression.
+    /// This frame's predicted bbox (before any match), for sharing and births.
     predicted_bbox: Rect,
+    model: BoxModel,
     state: TrackState,
     hits: u32,
     age: u32,
     misses: u32,
+    /// Consecutive frames spent sharing a blob.
+    shared_frames: u32,
     matched: Option<usize>,
+    /// The blob shared this frame.
+    shared: Option<usize>,
 }
 
 impl Track {
@@ -196,6 +270,22 @@ impl Track {
         self.state != TrackState::Tentative
     }
 }
+
+/// Share of `a`'s area inside `b` (0 for an empty `a`).
+fn covered(a: &Rect, b: &Rect) -> f64 {
+    let area = a.area();
+    if area > 0.0 {
+        a.intersection_area(b) / area
+    } else {
+        0.0
+    }
+}
+
+/// Predicted boxes overlapping this much at nearly the same velocity follow one object.
+const DUPLICATE_IOU: f64 = 0.5;
+/// Velocity difference (px/frame) under which two overlapping tracks count as one object: crossing
+/// or overtaking objects differ by more (pedestrians crossing ≥ 2 px/frame).
+const DUPLICATE_SPEED: f64 = 1.0;
 
 /// The multi-object tracker (owns its tracks and reusable work buffers).
 #[derive(Debug, Clone)]
@@ -210,6 +300,7 @@ pub struct Tracker {
     rows: Vec<usize>,
     cols: Vec<usize>,
     taken: Vec<bool>,
+    group: Vec<usize>,
 }
 
 impl Tracker {
@@ -227,6 +318,7 @@ impl Tracker {
             rows: Vec::new(),
             cols: Vec::new(),
             taken: Vec::new(),
+            group: Vec::new(),
         })
     }
 
@@ -266,42 +358,72 @@ impl Tracker {
             t.predicted_bbox = t.bbox;
             t.age = t.age.saturating_add(1);
             t.matched = None;
+            t.shared = None;
         }
 
         self.taken.clear();
         self.taken.extend(detections.iter().map(|d| !(d.centroid.x.is_finite() && d.centroid.y.is_finite())));
         self.assign_stage(detections, true);
+        if self.cfg.share_blobs {
+            self.share_stage(detections);
+        }
         self.assign_stage(detections, false);
 
         // Apply matches and misses; drop tracks whose life ended.
+        let fit = FitParams {
+            tolerance: self.cfg.size_tolerance,
+            min_share: self.cfg.size_min_share,
+            alpha: self.cfg.size_alpha,
+            max_disagreements: self.cfg.max_size_disagreements,
+        };
         let (cfg, confirmed, lost, deleted) = (&self.cfg, &mut out.confirmed, &mut out.lost, &mut out.deleted);
-        self.tracks.retain_mut(|t| match t.matched {
-            Some(j) => {
-                let d = &detections[j];
-                t.kf.update(d.centroid);
-                t.bbox = d.bbox;
-                t.hits = t.hits.saturating_add(1);
-                t.misses = 0;
-                if t.state == TrackState::Tentative && t.hits >= cfg.confirm_hits {
-                    confirmed.push(t.id);
-                }
-                if t.is_confirmed() || t.hits >= cfg.confirm_hits {
-                    t.state = TrackState::Confirmed;
-                }
-                true
+        self.tracks.retain_mut(|t| {
+            if t.shared.is_some() {
+                // Sharing a blob: stay on the prediction (bbox already moved with it).
+                t.shared_frames = t.shared_frames.saturating_add(1);
+                t.state = TrackState::Coasting;
+                return true;
             }
-            None if t.state == TrackState::Tentative => {
-                deleted.push(t.id);
-                false
-            }
-            None => {
-                t.misses = t.misses.saturating_add(1);
-                if t.misses > cfg.max_misses {
-                    lost.push(t.id);
-                    false
-                } else {
-                    t.state = TrackState::Coasting;
+            match t.matched {
+                Some(j) => {
+                    let d = &detections[j];
+                    let (mbox, mcentroid) = (d.bbox, d.centroid);
+                    if cfg.box_model && t.is_confirmed() {
+                        let f = t.model.fit(&mbox, &t.predicted_bbox, &fit);
+                        let (c0, c1) = (mbox.center(), f.bbox.center());
+                        t.kf.update(Point2::new(mcentroid.x + c1.x - c0.x, mcentroid.y + c1.y - c0.y));
+                        t.bbox = f.bbox;
+                    } else {
+                        t.kf.update(mcentroid);
+                        t.model.observe(&mbox, cfg.size_alpha);
+                        t.bbox = mbox;
+                    }
+                    t.hits = t.hits.saturating_add(1);
+                    t.misses = 0;
+                    t.shared_frames = 0;
+                    if t.state == TrackState::Tentative && t.hits >= cfg.confirm_hits {
+                        confirmed.push(t.id);
+                    }
+                    if t.is_confirmed() || t.hits >= cfg.confirm_hits {
+                        t.state = TrackState::Confirmed;
+                    }
                     true
+                }
+                None if t.state == TrackState::Tentative => {
+                    deleted.push(t.id);
+                    false
+                }
+                None => {
+                    // `shared_frames` stays: a track that ran out of sharing must not share again
+                    // after one miss, only after a detection of its own.
+                    t.misses = t.misses.saturating_add(1);
+                    if t.misses > cfg.max_misses {
+                        lost.push(t.id);
+                        false
+                    } else {
+                        t.state = TrackState::Coasting;
+                        true
+                    }
                 }
             }
         });
@@ -315,6 +437,7 @@ impl Tracker {
             velocity: t.kf.velocity(),
             bbox: t.bbox,
             detection: t.matched,
+            shared_detection: t.shared,
             hits: t.hits,
             age: t.age,
             misses: t.misses,
@@ -325,7 +448,11 @@ impl Tracker {
     fn assign_stage(&mut self, detections: &[Detection], confirmed_stage: bool) {
         self.rows.clear();
         self.rows.extend(
-            self.tracks.iter().enumerate().filter(|(_, t)| t.is_confirmed() == confirmed_stage).map(|(i, _)| i),
+            self.tracks
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| t.is_confirmed() == confirmed_stage && t.shared.is_none())
+                .map(|(i, _)| i),
         );
         self.cols.clear();
         self.cols.extend((0..detections.len()).filter(|&j| !self.taken[j]));
@@ -359,6 +486,60 @@ impl Tracker {
         }
     }
 
+    /// Turns detections covering the predictions of several confirmed tracks into shared blobs
+    /// (module doc, step 4). Runs after the confirmed tracks' assignment, so a track whose own
+    /// blob is elsewhere has already taken it and does not join a group it merely drifted into.
+    fn share_stage(&mut self, detections: &[Detection]) {
+        for (j, d) in detections.iter().enumerate() {
+            if !d.centroid.x.is_finite() || !d.centroid.y.is_finite() {
+                continue;
+            }
+            let owner = self.tracks.iter().position(|t| t.matched == Some(j));
+            if owner.is_none() && self.taken[j] {
+                continue; // a non-finite detection
+            }
+            self.group.clear();
+            for (i, t) in self.tracks.iter().enumerate() {
+                let free = t.matched.is_none() || t.matched == Some(j);
+                if t.is_confirmed()
+                    && free
+                    && t.shared.is_none()
+                    && t.shared_frames < self.cfg.max_shared_frames
+                    && covered(&t.predicted_bbox, &d.bbox) >= self.cfg.share_cover
+                {
+                    self.group.push(i);
+                }
+            }
+            // One object followed twice is not a group: keep the matched (else the older) one.
+            let mut k = 0;
+            while k < self.group.len() {
+                let a = &self.tracks[self.group[k]];
+                let dup = self.group.iter().any(|&b| {
+                    let b = &self.tracks[b];
+                    let (va, vb) = (a.kf.velocity(), b.kf.velocity());
+                    b.id != a.id
+                        && (owner.is_some_and(|o| self.tracks[o].id == b.id) || (a.matched.is_none() && b.hits > a.hits))
+                        && a.predicted_bbox.iou(&b.predicted_bbox) >= DUPLICATE_IOU
+                        && va.dist(vb) <= DUPLICATE_SPEED
+                });
+                if dup {
+                    self.group.swap_remove(k);
+                } else {
+                    k += 1;
+                }
+            }
+            if self.group.len() < 2 {
+                continue;
+            }
+            for &i in &self.group {
+                let t = &mut self.tracks[i];
+                t.matched = None;
+                t.shared = Some(j);
+            }
+            self.taken[j] = true;
+        }
+    }
+
     /// Starts tracks from the detections nobody took.
     fn spawn(&mut self, detections: &[Detection], out: &mut TrackerUpdate) {
         for (j, d) in detections.iter().enumerate() {
@@ -384,11 +565,14 @@ impl Tracker {
                 kf: KalmanCv::new(d.centroid, self.cfg.noise),
                 bbox: d.bbox,
                 predicted_bbox: d.bbox,
+                model: BoxModel::new(&d.bbox),
                 state,
                 hits: 1,
                 age: 1,
                 misses: 0,
+                shared_frames: 0,
                 matched: Some(j),
+                shared: None,
             });
         }
     }
@@ -520,6 +704,145 @@ mod tests {
         assert_eq!(c.gate_px, 30.0);
         assert_eq!(c.confirm_hits, 3);
         assert!(toml::from_str::<TrackerConfig>("gate = 3.0").is_err());
+    }
+
+    fn boxed(c: Point2, w: f64, h: f64) -> Detection {
+        Detection { centroid: c, bbox: Rect::new(c.x - w / 2.0, c.y - h / 2.0, w, h), area: (w * h) as u32, payload: 0 }
+    }
+
+    /// Two 12x24 px pedestrians walking towards each other on one row (A from the left at +3
+    /// px/frame, B from the right at −3), seen as one blob (their union) while they overlap. Returns
+    /// per frame the ids of the tracks nearest to A and to B and the last update.
+    fn crossing(cfg: TrackerConfig) -> (Vec<(u64, u64)>, Vec<TrackerUpdate>) {
+        let mut tr = Tracker::new(cfg).unwrap();
+        let (mut ids, mut updates) = (Vec::new(), Vec::new());
+        for f in 0..40 {
+            let a = Point2::new(100.0 + 3.0 * f as f64, 200.0);
+            let b = Point2::new(220.0 - 3.0 * f as f64, 202.0);
+            let (da, db) = (boxed(a, 12.0, 24.0), boxed(b, 12.0, 24.0));
+            let dets = if (a.x - b.x).abs() < 16.0 {
+                let r = union(&da.bbox, &db.bbox);
+                vec![Detection { centroid: r.center(), bbox: r, area: da.area + db.area, payload: 0 }]
+            } else {
+                vec![da, db]
+            };
+            let u = tr.update(&dets);
+            let nearest = |p: Point2| {
+                u.tracks
+                    .iter()
+                    .filter(|t| t.state != TrackState::Tentative)
+                    .min_by(|s, t| s.position.dist(p).total_cmp(&t.position.dist(p)))
+                    .map_or(0, |t| t.id)
+            };
+            ids.push((nearest(a), nearest(b)));
+            updates.push(u);
+        }
+        (ids, updates)
+    }
+
+    fn union(a: &Rect, b: &Rect) -> Rect {
+        Rect::from_corners(a.x.min(b.x), a.y.min(b.y), a.right().max(b.right()), a.bottom().max(b.bottom()))
+    }
+
+    #[test]
+    fn crossing_objects_in_one_merged_blob_share_it_and_keep_their_ids() {
+        let (ids, updates) = crossing(TrackerConfig::default());
+        // Merged from frame 18 to 22 (|a − b| < 16 px); both confirmed at frame 3.
+        let (ia, ib) = ids[5];
+        assert!(ia != ib && ia != 0 && ib != 0, "{ids:?}");
+        assert!(ids[5..].iter().all(|&p| p == (ia, ib)), "{ids:?}");
+        for u in &updates[18..=22] {
+            assert_eq!(u.tracks.len(), 2, "{u:?}");
+            for t in &u.tracks {
+                assert_eq!((t.state, t.shared_detection, t.detection, t.misses), (TrackState::Coasting, Some(0), None, 0), "{t:?}");
+                // The box stays the object's size, inside the blob.
+                assert_eq!((t.bbox.w, t.bbox.h), (12.0, 24.0));
+            }
+        }
+        assert!(updates.iter().all(|u| u.lost.is_empty() && u.tracks.len() == 2));
+    }
+
+    #[test]
+    fn without_sharing_the_merged_blob_costs_an_identity() {
+        // The same crossing with the old behaviour: one track takes the merged blob and is dragged
+        // to the group's centre, so afterwards the two objects do not keep two distinct ids.
+        let (ids, _) = crossing(TrackerConfig { share_blobs: false, ..Default::default() });
+        let (ia, ib) = ids[5];
+        assert!(ids[5..].iter().any(|&p| p != (ia, ib)), "{ids:?}");
+    }
+
+    #[test]
+    fn a_track_born_twice_on_one_object_does_not_share_with_itself() {
+        // Two overlapping blobs of one object start two tracks that move together; then the
+        // object comes whole: one track takes it, the other coasts (and dies) instead of both
+        // sharing it.
+        let mut tr = tracker();
+        for f in 0..4 {
+            let x = 100.0 + 2.0 * f as f64;
+            tr.update(&[boxed(Point2::new(x - 1.0, 100.0), 10.0, 20.0), boxed(Point2::new(x + 1.0, 100.0), 10.0, 20.0)]);
+        }
+        let u = tr.update(&[boxed(Point2::new(108.0, 100.0), 12.0, 20.0)]);
+        assert_eq!(u.tracks.iter().filter(|t| t.detection == Some(0)).count(), 1, "{u:?}");
+        assert!(u.tracks.iter().all(|t| t.shared_detection.is_none()), "{u:?}");
+    }
+
+    #[test]
+    fn sharing_ends_after_max_shared_frames() {
+        let cfg = TrackerConfig { max_shared_frames: 3, ..Default::default() };
+        let mut tr = Tracker::new(cfg).unwrap();
+        for f in 0..5 {
+            let x = 2.0 * f as f64;
+            tr.update(&[boxed(Point2::new(100.0 + x, 100.0), 10.0, 20.0), boxed(Point2::new(130.0 + x, 100.0), 10.0, 20.0)]);
+        }
+        // A blob covering both predictions, for good.
+        let mut shared = Vec::new();
+        for f in 5..12 {
+            let x = 2.0 * f as f64;
+            let r = Rect::new(90.0 + x, 88.0, 50.0, 24.0);
+            let u = tr.update(&[Detection { centroid: r.center(), bbox: r, area: 800, payload: 0 }]);
+            shared.push(u.tracks.iter().filter(|t| t.shared_detection.is_some()).count());
+        }
+        assert_eq!(&shared[..3], &[2, 2, 2]);
+        assert!(shared[3..].iter().all(|&n| n == 0), "{shared:?}");
+    }
+
+    #[test]
+    fn partial_blob_is_completed_to_the_object_size() {
+        let mut tr = tracker();
+        for f in 0..6 {
+            tr.update(&[boxed(Point2::new(100.0 + 2.0 * f as f64, 100.0), 20.0, 30.0)]);
+        }
+        // Frame 7: only the lower half is detected (object centre at x 112).
+        let u = tr.update(&[Detection { centroid: Point2::new(112.0, 107.5), bbox: Rect::new(102.0, 100.0, 20.0, 15.0), area: 300, payload: 0 }]);
+        let t = u.tracks[0];
+        assert_eq!(t.detection, Some(0));
+        assert_eq!((t.bbox.w, t.bbox.h), (20.0, 30.0));
+        assert!((t.bbox.y - 85.0).abs() < 1.0, "{t:?}");
+        assert!((t.position.y - 100.0).abs() < 1.0, "{t:?}");
+        // Without the box model the box is the blob's and the centroid is dragged down.
+        let mut tr = Tracker::new(TrackerConfig { box_model: false, ..Default::default() }).unwrap();
+        for f in 0..6 {
+            tr.update(&[boxed(Point2::new(100.0 + 2.0 * f as f64, 100.0), 20.0, 30.0)]);
+        }
+        let u = tr.update(&[Detection { centroid: Point2::new(112.0, 107.5), bbox: Rect::new(102.0, 100.0, 20.0, 15.0), area: 300, payload: 0 }]);
+        assert_eq!(u.tracks[0].bbox.h, 15.0);
+        assert!(u.tracks[0].position.y > 103.0);
+    }
+
+    #[test]
+    fn new_fields_are_validated() {
+        for cfg in [
+            TrackerConfig { share_cover: 0.0, ..Default::default() },
+            TrackerConfig { share_cover: 1.5, ..Default::default() },
+            TrackerConfig { size_tolerance: 1.0, ..Default::default() },
+            TrackerConfig { size_min_share: 0.8, ..Default::default() },
+            TrackerConfig { size_alpha: f64::NAN, ..Default::default() },
+        ] {
+            let e = Tracker::new(cfg).unwrap_err();
+            assert!(matches!(e, TrackerError::Config { .. }), "{cfg:?}");
+        }
+        let e = Tracker::new(TrackerConfig { size_min_share: 0.8, ..Default::default() }).unwrap_err();
+        assert!(e.to_string().contains("size_min_share"), "{e}");
     }
 
     #[test]
