@@ -20,8 +20,8 @@
 //!    the blob: it coasts on its own prediction (velocity and box size kept) and is not counted
 //!    as missed, for up to `max_shared_frames` frames; when the blob
 //!    splits, each track takes the part its prediction points at. (Moving a sharing track's box
-//!    into the blob was tried: a slow pedestrian sharing a passing car's blob was then dragged
-//!    along by the car, and followed the car afterwards.) Two tracks of a group whose
+//!    into the blob was tried and measured worse, MOTA −0.01 on both seeds: a slow pedestrian's
+//!    box sharing a passing car's blob is pushed along by the car.) Two tracks of a group whose
 //!    predicted boxes overlap by IoU ≥ 0.5 at nearly the same velocity follow one object (it was
 //!    born twice, from two overlapping blobs): they do not share, the assignment decides;
 //! 5. **box model** (`box_model`, [`super::boxmodel`]): a confirmed track keeps a smoothed width
@@ -90,7 +90,12 @@ pub struct TrackerConfig {
     pub max_misses: u32,
     /// Do not start tracks from detections inside a confirmed track's predicted bbox.
     pub suppress_births_in_tracks: bool,
-    /// Confirmed tracks whose predictions lie in one blob share it (module doc, step 4).
+    /// Confirmed tracks whose predictions lie in one blob share it (module doc, step 4). Off by
+    /// default: on the simulated site (120 s, seeds 201/202) it cuts ID switches by a fifth and
+    /// raises IDF1 by 0.04–0.05, but the pedestrian follow of `hybridcam eval` got worse on two
+    /// seeds of three (203, 202: on-target 0.63 → 0.45, 0.69 → 0.32) while much better on 201
+    /// (0.53 → 0.83): a track kept alive through a group can come out of it on the wrong object,
+    /// where the old track would have died and the follow job ended.
     pub share_blobs: bool,
     /// Share of a track's predicted box area (0, 1] that must lie inside a blob's box for the
     /// track to be one of the objects of that blob.
@@ -122,7 +127,7 @@ impl Default for TrackerConfig {
             confirm_hits: 3,
             max_misses: 5,
             suppress_births_in_tracks: true,
-            share_blobs: true,
+            share_blobs: false,
             share_cover: 0.8,
             max_shared_frames: 50,
             box_model: true,
@@ -706,6 +711,10 @@ mod tests {
         assert!(toml::from_str::<TrackerConfig>("gate = 3.0").is_err());
     }
 
+    fn sharing() -> TrackerConfig {
+        TrackerConfig { share_blobs: true, ..Default::default() }
+    }
+
     fn boxed(c: Point2, w: f64, h: f64) -> Detection {
         Detection { centroid: c, bbox: Rect::new(c.x - w / 2.0, c.y - h / 2.0, w, h), area: (w * h) as u32, payload: 0 }
     }
@@ -746,7 +755,7 @@ mod tests {
 
     #[test]
     fn crossing_objects_in_one_merged_blob_share_it_and_keep_their_ids() {
-        let (ids, updates) = crossing(TrackerConfig::default());
+        let (ids, updates) = crossing(sharing());
         // Merged from frame 18 to 22 (|a − b| < 16 px); both confirmed at frame 3.
         let (ia, ib) = ids[5];
         assert!(ia != ib && ia != 0 && ib != 0, "{ids:?}");
@@ -766,7 +775,7 @@ mod tests {
     fn without_sharing_the_merged_blob_costs_an_identity() {
         // The same crossing with the old behaviour: one track takes the merged blob and is dragged
         // to the group's centre, so afterwards the two objects do not keep two distinct ids.
-        let (ids, _) = crossing(TrackerConfig { share_blobs: false, ..Default::default() });
+        let (ids, _) = crossing(TrackerConfig { share_blobs: false, ..sharing() });
         let (ia, ib) = ids[5];
         assert!(ids[5..].iter().any(|&p| p != (ia, ib)), "{ids:?}");
     }
@@ -776,7 +785,7 @@ mod tests {
         // Two overlapping blobs of one object start two tracks that move together; then the
         // object comes whole: one track takes it, the other coasts (and dies) instead of both
         // sharing it.
-        let mut tr = tracker();
+        let mut tr = Tracker::new(sharing()).unwrap();
         for f in 0..4 {
             let x = 100.0 + 2.0 * f as f64;
             tr.update(&[boxed(Point2::new(x - 1.0, 100.0), 10.0, 20.0), boxed(Point2::new(x + 1.0, 100.0), 10.0, 20.0)]);
@@ -788,7 +797,7 @@ mod tests {
 
     #[test]
     fn sharing_ends_after_max_shared_frames() {
-        let cfg = TrackerConfig { max_shared_frames: 3, ..Default::default() };
+        let cfg = TrackerConfig { max_shared_frames: 3, ..sharing() };
         let mut tr = Tracker::new(cfg).unwrap();
         for f in 0..5 {
             let x = 2.0 * f as f64;
