@@ -1,7 +1,7 @@
 //! Multi-object tracker: one constant-velocity Kalman filter per track, Hungarian assignment on
 //! Euclidean centroid distance with a gate, tentative → confirmed → coasting → lost life cycle,
-//! plus the blob repairs that background subtraction needs (shared blobs, partial blobs; see
-//! below).
+//! plus two optional blob repairs for background subtraction (shared blobs, partial blobs; see
+//! below; both off by default, the config fields say what they measured).
 //!
 //! Per frame ([`Tracker::update`]):
 //! 1. every track predicts one frame ahead (its bbox moves with the prediction);
@@ -103,6 +103,9 @@ pub struct TrackerConfig {
     /// Consecutive frames a track may share a blob; later frames in a shared blob are misses.
     pub max_shared_frames: u32,
     /// Correct measured boxes that disagree with the track's box model (module doc, step 5).
+    /// Off by default: on the simulated site it raises MOTA by ~0.02 (seeds 201/202, 120 s) but
+    /// lowers counting accuracy (0.74 → 0.68, 0.77 → 0.74) and the pedestrian follow's on-target
+    /// ratio (seeds 201/202/203: 0.53 → 0.46, 0.69 → 0.66, 0.63 → 0.62).
     pub box_model: bool,
     /// A measured extent shorter than this share (0, 1) of the model's is completed to the
     /// model's: 0.7 keeps the IoU of an uncorrected short axis ≥ 0.7.
@@ -130,7 +133,7 @@ impl Default for TrackerConfig {
             share_blobs: false,
             share_cover: 0.8,
             max_shared_frames: 50,
-            box_model: true,
+            box_model: false,
             size_tolerance: 0.7,
             size_min_share: 0.4,
             size_alpha: 0.5,
@@ -712,7 +715,7 @@ mod tests {
     }
 
     fn sharing() -> TrackerConfig {
-        TrackerConfig { share_blobs: true, ..Default::default() }
+        TrackerConfig { share_blobs: true, box_model: true, ..Default::default() }
     }
 
     fn boxed(c: Point2, w: f64, h: f64) -> Detection {
@@ -817,7 +820,7 @@ mod tests {
 
     #[test]
     fn partial_blob_is_completed_to_the_object_size() {
-        let mut tr = tracker();
+        let mut tr = Tracker::new(TrackerConfig { box_model: true, ..Default::default() }).unwrap();
         for f in 0..6 {
             tr.update(&[boxed(Point2::new(100.0 + 2.0 * f as f64, 100.0), 20.0, 30.0)]);
         }
