@@ -44,7 +44,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seconds: f64 = args[1].parse()?;
     let seed: u64 = args[2].parse()?;
     let models_dir = args.get(3).map_or("training/models", |s| s.as_str());
-    let (tweaks, sets): (Vec<String>, Vec<String>) = args.iter().skip(4).cloned().partition(|a| a.starts_with("loop."));
+    let (tweaks, rest): (Vec<String>, Vec<String>) = args.iter().skip(4).cloned().partition(|a| a.starts_with("loop."));
+    let (tracker, sets): (Vec<String>, Vec<String>) = rest.into_iter().partition(|a| a.starts_with("tracker."));
     let sc = Scenario::load(&Scenario::default_path(), Some(seed), &sets)?;
     let knn = KnnModel::load(Path::new("training/models/knn.json"))?;
     let lut = Lut::load(Path::new("lut/default.json"))?;
@@ -54,7 +55,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for t in &tweaks {
         tweak(&mut p, t)?;
     }
-    let r = evaluate_hybrid(sc, &knn, None, &lut, &models, &p, |_, _| {})?;
+    let mut omni = hybridcam::lockstep::omni_config_for(&hybridcam::sim::Simulator::new(sc.clone())?);
+    for t in &tracker {
+        match t.as_str() {
+            "tracker.share_blobs" => omni.tracker.share_blobs = true,
+            "tracker.box_model" => omni.tracker.box_model = true,
+            other => return Err(format!("unknown tracker switch {other}").into()),
+        }
+    }
+    let r = evaluate_hybrid(sc, &knn, Some(omni), &lut, &models, &p, |_, _| {})?;
     for o in &r.per_object {
         println!("{}", serde_json::to_string(o)?);
     }

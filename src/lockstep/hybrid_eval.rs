@@ -162,6 +162,8 @@ pub struct HybridObject {
     pub ptz_only: Option<ObjectClass>,
     pub hybrid: Option<ObjectClass>,
     pub ptz_frames: u32,
+    /// The PTZ votes of the object's track (decider routes, both SVMs' answers).
+    pub votes: Option<PtzVotes>,
     pub diagnosis: PtzDiagnosis,
 }
 
@@ -363,6 +365,7 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &D
             ptz_only,
             hybrid,
             ptz_frames: v.map_or(0, |v| v.frames),
+            votes: v.copied(),
             diagnosis: o.track.map(|t| diag.diagnose(t, o.id)).unwrap_or_default(),
         });
     }
