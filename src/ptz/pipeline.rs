@@ -112,13 +112,13 @@ pub struct PtzLoopConfig {
     /// than this fraction (the omni box area is noisy; every zoom change costs sharpness).
     pub follow_zoom_hysteresis: f64,
     /// A classify job also ends when its object, predicted (LUT) inside the still, warmed-up view,
-    /// has given no vote for this many consecutive frames: a spurious track has no object there,
-    /// and an object cut by the frame edge (too close, or passing above or below the view) will
-    /// not be classified either; waiting out `classify_max_s` kept the camera from the objects
-    /// behind it. 0 (default): off, because it did not pay: 20 frames, `eval --seconds 120`,
-    /// seeds 201–204, classified 43/54/39/45 objects with hybrid accuracy 60.0/64.2/37.6/63.3 %
-    /// against 41/55/42/45 and 58.5/65.7/46.3/63.3 % without (jobs ended before their object
-    /// walked into a clean view).
+    /// has had no blob there for this many consecutive frames: a spurious omni track (a ghost, a
+    /// fragment) has no object to show, and waiting out `classify_max_s` kept the camera from the
+    /// objects behind it. 0: off. Measured (`eval --seconds 120`, seeds 201–204): 20 frames
+    /// classified 41/56/42/45 objects, hybrid 58.5/67.1/46.4/63.3 %, against 41/55/42/45 and
+    /// 58.5/65.7/46.4/63.3 % without. Counting frames without a *vote* instead (an object cut by
+    /// the frame edge while it walks in has a blob but no vote) ended good jobs: 43/54/39/45,
+    /// 60.0/64.2/37.6/63.3 %.
     pub classify_unseen_frames: u32,
     /// A classify job ends once it has this many votes and the blob is gone...
     pub min_votes: u32,
@@ -157,7 +157,7 @@ impl Default for PtzLoopConfig {
             follow_command_interval_s: 0.08,
             follow_velocity_smoothing: 0.3,
             follow_zoom_hysteresis: 0.25,
-            classify_unseen_frames: 0,
+            classify_unseen_frames: 20,
             min_votes: 5,
             blob_gone_frames: 3,
             max_votes: 20,
@@ -324,7 +324,7 @@ pub struct PtzPipeline<'m> {
     last_blob: Option<Rect>,
     blob_gone: u32,
     job_votes: u32,
-    /// Consecutive still frames of the classify job with its object predicted in view and no vote.
+    /// Consecutive still frames of the classify job with its object predicted in view and no blob.
     unseen_in_view: u32,
     votes: BTreeMap<u64, PtzVotes>,
     /// Tracks that entered the classification region and are still live: any of them crossing
@@ -488,7 +488,7 @@ impl<'m> PtzPipeline<'m> {
                 let reason = if crossed {
                     "object crossed the view"
                 } else if unseen {
-                    "object in view but not classifiable (no clean blob)"
+                    "no blob where the object should be"
                 } else {
                     "enough votes"
                 };
@@ -626,7 +626,6 @@ impl<'m> PtzPipeline<'m> {
         let claims = associate(&cands, &blobs, self.cfg.assoc_margin);
         let mut job_seen = None;
         let job_in_view = cands.iter().any(|(id, _)| Some(*id) == job_track);
-        let mut job_voted = false;
         for (track_id, bi) in claims {
             let b = blobs[bi];
             self.last_seen.insert(track_id, self.frame);
@@ -640,11 +639,10 @@ impl<'m> PtzPipeline<'m> {
             }
             if let (Some(a), true) = (self.classify_blob(frame, b, track_id)?, Some(track_id) == job_track) {
                 self.job_votes += 1;
-                job_voted = true;
                 self.out.classified = Some((b, a));
             }
         }
-        self.unseen_in_view = if job_in_view && !job_voted { self.unseen_in_view + 1 } else { 0 };
+        self.unseen_in_view = if job_in_view && job_seen.is_none() { self.unseen_in_view + 1 } else { 0 };
         self.last_blob = job_seen;
         if job_seen.is_some() {
             self.blob_gone = 0;
@@ -1173,7 +1171,7 @@ mod follow_tests {
     }
 
     /// A spurious omni track (nothing in the PTZ frames where it is predicted): with the rule, its
-    /// classify job ends once it has stood in the still view without a vote for
+    /// classify job ends once it has stood in the still view without a blob for
     /// `classify_unseen_frames`; without it, only at `classify_max_s`.
     fn spurious_job_end(unseen_frames: u32) -> (f64, &'static str) {
         let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
@@ -1208,8 +1206,8 @@ mod follow_tests {
     #[test]
     fn a_classify_job_on_nothing_ends_once_the_object_should_have_been_seen() {
         let (t, reason) = spurious_job_end(20);
-        assert_eq!(reason, "object in view but not classifiable (no clean blob)");
-        // Move and zoom + warm-up (5 frames) + 20 frames without a vote.
+        assert_eq!(reason, "no blob where the object should be");
+        // Move and zoom + warm-up (5 frames) + 20 frames without a blob.
         assert!(t > 20.0 / 25.0 && t < 2.0, "{t}");
         let (t, reason) = spurious_job_end(0);
         assert_eq!(reason, "classify time limit");
