@@ -13,6 +13,19 @@
 
 use crate::geom::Rect;
 
+/// One axis of [`BoxModel::fit`]: a short detection is filled out to the kept `size` (placed as
+/// near the predicted centre as the detection allows, [`place_axis`]); otherwise it stands
+/// and, unless it is much longer than the kept size, updates it by `alpha`.
+fn fit_axis(size: &mut f64, pred_centre: f64, (det_lo, det_len): (f64, f64), short: bool, long: bool, alpha: f64) -> (f64, f64) {
+    if short {
+        return (place_axis(pred_centre - *size / 2.0, *size, det_lo, det_lo + det_len), *size);
+    }
+    if !long {
+        *size += alpha * (det_len - *size);
+    }
+    (det_lo, det_len)
+}
+
 /// Placement of an interval of length `len` with respect to a detected interval `[d0, d1]`:
 /// inside it when it fits, containing it otherwise, in both cases as near to `start` as possible.
 pub fn place_axis(start: f64, len: f64, d0: f64, d1: f64) -> f64 {
@@ -100,22 +113,8 @@ impl BoxModel {
             self.disagreements = 0;
         }
         let c = pred.center();
-        let (x, w) = if short_w {
-            (place_axis(c.x - self.w / 2.0, self.w, det.x, det.right()), self.w)
-        } else {
-            if !long_w {
-                self.w += alpha * (det.w - self.w);
-            }
-            (det.x, det.w)
-        };
-        let (y, h) = if short_h {
-            (place_axis(c.y - self.h / 2.0, self.h, det.y, det.bottom()), self.h)
-        } else {
-            if !long_h {
-                self.h += alpha * (det.h - self.h);
-            }
-            (det.y, det.h)
-        };
+        let (x, w) = fit_axis(&mut self.w, c.x, (det.x, det.w), short_w, long_w, alpha);
+        let (y, h) = fit_axis(&mut self.h, c.y, (det.y, det.h), short_h, long_h, alpha);
         Fitted { bbox: Rect::new(x, y, w, h), corrected: short_w || short_h }
     }
 }
