@@ -77,12 +77,16 @@ fn ptz(c: &mut Criterion) {
     crop(c, &frames, &models);
 }
 
-/// Grey crop → both HOGs → both SVMs for one blob: ours (grey copy of the crops' region only,
-/// our HOG) against OpenCV's HOG and against converting the whole 1024x768 frame to grey first;
-/// then per window (crop + resize + HOG + SVM, and HOG alone) ours against OpenCV's HOG.
+/// Crop → both HOGs → both SVMs for one blob: the fused crop straight from the colour frame
+/// (`WindowCropper`, what the loop uses) against the previous path as baseline ("ours": grey copy
+/// of the crops' region, OpenCV pad + resize, our HOG), OpenCV's HOG, and converting the whole
+/// 1024x768 frame to grey first; then per window (crop + HOG + SVM, crop alone, HOG alone), and
+/// both windows for a pedestrian 90x220 and a car 300x140 box.
 fn crop(c: &mut Criterion, frames: &[hybridcam::image::BgrImage], models: &PtzClassifier) {
-    use hybridcam::classify::hog::{crop_window_mat, gray_crop, gray_mat, HogBackend};
+    use hybridcam::classify::crop_fast::WindowCropper;
+    use hybridcam::classify::hog::{crop_window_mat, enlarge_to_aspect, gray_crop, gray_mat, HogBackend};
     use hybridcam::classify::svm::{PtzExtractors, PtzRoute};
+    use hybridcam::geom::Rect;
     use hybridcam::ptz::foreground::ForegroundResult;
     let mut fg = PtzForeground::new(ForegroundParams::default()).unwrap();
     let (frame, bbox) = frames
@@ -95,9 +99,13 @@ fn crop(c: &mut Criterion, frames: &[hybridcam::image::BgrImage], models: &PtzCl
         .expect("a blob in the bench frames");
     let routes = [PtzRoute::PedestrianMotorcycle, PtzRoute::CarVan];
     let windows = routes.map(|r| r.window());
+    let enlarged = windows.map(|w| enlarge_to_aspect(bbox, w.aspect_w_over_h())).map(|r| (r.width, r.height));
+    eprintln!("crop bench: blob box {:.1}x{:.1} in a {}x{} frame, enlarged to {enlarged:?}", bbox.w, bbox.h, frame.width, frame.height);
     let backends = [("ours", HogBackend::Ours), ("baseline_opencv_hog", HogBackend::OpenCv)];
     let mut g = c.benchmark_group("crop_hog_svm");
     let mut buf = hybridcam::image::GrayImage::new(0, 0);
+    let mut fused = PtzExtractors::new().unwrap();
+    g.bench_function("fused_crop", |b| b.iter(|| routes.map(|r| models.svm(r).predict(&fused.extract_bgr(r, frame, bbox).unwrap()).unwrap().0)));
     for (name, backend) in backends {
         let mut ex = PtzExtractors::with_backend(backend).unwrap();
         g.bench_function(name, |b| {
@@ -118,12 +126,21 @@ fn crop(c: &mut Criterion, frames: &[hybridcam::image::BgrImage], models: &PtzCl
     });
     g.finish();
 
+    let mut cropper = WindowCropper::new();
     let mut g = c.benchmark_group("crop_hog_svm_per_window");
     for r in routes {
         let (w, h) = r.window().size();
         let local = gray_crop(frame, bbox, &[r.window()], &mut buf).unwrap();
         let m = gray_mat(&buf).unwrap();
         let win = crop_window_mat(&m, local, r.window()).unwrap();
+        g.bench_function(format!("{w}x{h}_crop_hog_svm_fused"), |b| b.iter(|| models.svm(r).predict(&fused.extract_bgr(r, frame, bbox).unwrap()).unwrap().0));
+        g.bench_function(format!("{w}x{h}_crop_only_fused"), |b| b.iter(|| cropper.crop(frame, bbox, r.window()).unwrap()[0]));
+        g.bench_function(format!("{w}x{h}_crop_only_ours"), |b| {
+            b.iter(|| {
+                let local = gray_crop(frame, bbox, &[r.window()], &mut buf).unwrap();
+                crop_window_mat(&gray_mat(&buf).unwrap(), local, r.window()).unwrap()
+            })
+        });
         for (name, backend) in backends {
             let mut ex = PtzExtractors::with_backend(backend).unwrap();
             g.bench_function(format!("{w}x{h}_crop_hog_svm_{name}"), |b| {
@@ -134,6 +151,31 @@ fn crop(c: &mut Criterion, frames: &[hybridcam::image::BgrImage], models: &PtzCl
                 })
             });
             g.bench_function(format!("{w}x{h}_hog_only_{name}"), |b| b.iter(|| ex.for_route(r).compute_window(&win).unwrap()));
+        }
+    }
+    g.finish();
+
+    // Larger boxes than the bench scene's blob, as a zoomed PTZ sees them in 1024x768.
+    let mut g = c.benchmark_group("crop_hog_svm_boxes");
+    let mut ex = PtzExtractors::new().unwrap();
+    for (name, bx) in [("pedestrian_90x220", Rect::new(480.0, 300.0, 90.0, 220.0)), ("car_300x140", Rect::new(360.0, 330.0, 300.0, 140.0))] {
+        g.bench_function(format!("{name}_fused"), |b| b.iter(|| routes.map(|r| models.svm(r).predict(&fused.extract_bgr(r, frame, bx).unwrap()).unwrap().0)));
+        g.bench_function(format!("{name}_ours"), |b| {
+            b.iter(|| {
+                let local = gray_crop(frame, bx, &windows, &mut buf).unwrap();
+                let m = gray_mat(&buf).unwrap();
+                routes.map(|r| models.svm(r).predict(&ex.for_route(r).extract_mat(&m, local).unwrap()).unwrap().0)
+            })
+        });
+        for r in routes {
+            let (w, h) = r.window().size();
+            g.bench_function(format!("{name}_{w}x{h}_crop_only_fused"), |b| b.iter(|| cropper.crop(frame, bx, r.window()).unwrap()[0]));
+            g.bench_function(format!("{name}_{w}x{h}_crop_only_ours"), |b| {
+                b.iter(|| {
+                    let local = gray_crop(frame, bx, &[r.window()], &mut buf).unwrap();
+                    crop_window_mat(&gray_mat(&buf).unwrap(), local, r.window()).unwrap()
+                })
+            });
         }
     }
     g.finish();

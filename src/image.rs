@@ -88,7 +88,7 @@ impl BgrImage {
 
 /// One BGR pixel's grey value (OpenCV's weights, 14-bit fixed point, rounded).
 #[inline]
-fn gray_of(px: &[u8]) -> u8 {
+pub(crate) fn gray_of(px: &[u8]) -> u8 {
     const SHIFT: u32 = 14;
     const BW: u32 = 1868; // round(0.114 * 2^14)
     const GW: u32 = 9617; // round(0.587 * 2^14)

@@ -250,3 +250,48 @@ fn real_crops_car_vs_van() {
     println!("real oblique crops car vs van (HOG 300x120 + linear SVM): {ok}/{n} = {:.1}%", 100.0 * acc);
     assert!(acc >= 0.80, "accuracy {acc}");
 }
+
+/// The fused crop from the colour image (what the PTZ loop uses) against the reference (grey
+/// image, OpenCV's pad + resize) on every real crop, for the whole-image box and (every fourth
+/// file) its 12 augmented boxes (which leave the image: border replication) in both
+/// windows: equal window bytes, so equal descriptors and SVM decisions.
+#[test]
+fn real_crops_fused_crop_equals_the_opencv_crop() {
+    use hybridcam::classify::crop_fast::WindowCropper;
+    use hybridcam::classify::hog::{crop_window_mat, gray_from_mat, gray_mat};
+    let Some(real) = real_data() else {
+        println!("SKIP real_crops_fused_crop_equals_the_opencv_crop: ../shared/data/real not found");
+        return;
+    };
+    let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
+    let c = real.join("crops");
+    let mut fused = PtzExtractors::new().unwrap();
+    let mut reference = PtzExtractors::new().unwrap();
+    let mut cropper = WindowCropper::new();
+    let (mut files, mut windows) = (0, 0);
+    for dir in ["pedestrian_side", "motorcycle_side", "oblique/car", "oblique/van"] {
+        for f in images(&c.join(dir)) {
+            let img = hybridcam::video::read_bgr(&f).unwrap();
+            let grey = img.to_gray();
+            let gm = gray_mat(&grey).unwrap();
+            let whole = Rect::new(0.0, 0.0, img.width as f64, img.height as f64);
+            // The augmented boxes on every fourth file keep the test to a few seconds.
+            let augmented = hybridcam::classify::svm::augment_box(whole).into_iter().filter(|_| files % 4 == 0);
+            for (i, b) in std::iter::once(whole).chain(augmented).enumerate() {
+                for route in [PtzRoute::PedestrianMotorcycle, PtzRoute::CarVan] {
+                    let want = gray_from_mat(&crop_window_mat(&gm, b, route.window()).unwrap()).unwrap().data;
+                    assert_eq!(cropper.crop(&img, b, route.window()).unwrap(), want.as_slice(), "{} box {b:?} {route:?}", f.display());
+                    if i == 0 {
+                        let (x, y) = (fused.extract_bgr(route, &img, b).unwrap(), reference.for_route(route).extract_mat(&gm, b).unwrap());
+                        assert_eq!(x, y, "{} {route:?}", f.display());
+                        assert_eq!(models.svm(route).predict(&x).unwrap(), models.svm(route).predict(&y).unwrap());
+                    }
+                    windows += 1;
+                }
+            }
+            files += 1;
+        }
+    }
+    println!("fused crop = OpenCV crop on {windows} windows of {files} real crops");
+    assert!(files > 300, "only {files} real crops found");
+}

@@ -11,6 +11,7 @@
 //! centre (the SVM is trained on centred objects), and zero padding would add a strong straight
 //! edge that HOG would see as part of the object.
 
+use super::crop_fast::WindowCropper;
 use super::hog_fast::FastHog;
 use super::ClassifyError;
 use crate::geom::Rect;
@@ -268,10 +269,37 @@ impl HogExtractor {
                 out.to_vec()
             }
         };
+        self.checked_len(v)
+    }
+
+    fn checked_len(&self, v: Vec<f32>) -> Result<Vec<f32>, ClassifyError> {
         if v.len() != self.window.feature_len() {
             return Err(ClassifyError::Input(format!("HOG gave {} values, expected {}", v.len(), self.window.feature_len())));
         }
         Ok(v)
+    }
+
+    /// HOG of a window given as its row-major grey bytes (what [`WindowCropper::crop`] returns).
+    pub fn compute_bytes(&mut self, bytes: &[u8]) -> Result<Vec<f32>, ClassifyError> {
+        let (w, h) = self.window.size();
+        if bytes.len() != w * h {
+            return Err(ClassifyError::Input(format!("HOG window is {w}x{h}, got {} bytes", bytes.len())));
+        }
+        if let Engine::Ours(f) = &mut self.engine {
+            let mut v = vec![0.0f32; f.len()];
+            f.compute(bytes, &mut v)?;
+            return self.checked_len(v);
+        }
+        let m = Mat::new_rows_cols_with_data(h as i32, w as i32, bytes).map_err(cv("wrapping the HOG window"))?;
+        self.compute_window(&m)
+    }
+
+    /// The descriptor of `bbox` in a colour `frame` through the fused crop ([`WindowCropper`]):
+    /// equal to [`gray_crop`] then [`HogExtractor::extract_mat`], without the grey copy,
+    /// the padded copy and OpenCV's resize.
+    pub fn extract_bgr(&mut self, crop: &mut WindowCropper, frame: &BgrImage, bbox: Rect) -> Result<Vec<f32>, ClassifyError> {
+        let win = crop.crop(frame, bbox, self.window)?;
+        self.compute_bytes(win)
     }
 
     /// Crop ([`crop_window_mat`]) then HOG: the descriptor of `bbox` in `frame`.

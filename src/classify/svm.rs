@@ -21,9 +21,11 @@
 //! the positive label.
 
 use super::hog::{HogBackend, HogExtractor, HogWindow};
+use super::crop_fast::WindowCropper;
 use super::ClassifyError;
 use crate::class::ObjectClass;
 use crate::geom::Rect;
+use crate::image::BgrImage;
 use opencv::core::Mat;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -510,10 +512,11 @@ pub fn augment_box(r: Rect) -> [Rect; 12] {
     ]
 }
 
-/// One HOG extractor per window, reused across frames (one set per thread).
+/// One HOG extractor per window and the fused cropper, reused across frames (one set per thread).
 pub struct PtzExtractors {
     square: HogExtractor,
     wide: HogExtractor,
+    crop: WindowCropper,
 }
 
 impl PtzExtractors {
@@ -525,6 +528,7 @@ impl PtzExtractors {
         Ok(Self {
             square: HogExtractor::with_backend(HogWindow::Square120, backend)?,
             wide: HogExtractor::with_backend(HogWindow::Wide300x120, backend)?,
+            crop: WindowCropper::new(),
         })
     }
     /// The extractor of `route`'s window.
@@ -533,6 +537,14 @@ impl PtzExtractors {
             PtzRoute::PedestrianMotorcycle => &mut self.square,
             PtzRoute::CarVan => &mut self.wide,
         }
+    }
+    /// `route`'s descriptor of `bbox` straight from a colour frame ([`HogExtractor::extract_bgr`]).
+    pub fn extract_bgr(&mut self, route: PtzRoute, frame: &BgrImage, bbox: Rect) -> Result<Vec<f32>, ClassifyError> {
+        let hog = match route {
+            PtzRoute::PedestrianMotorcycle => &mut self.square,
+            PtzRoute::CarVan => &mut self.wide,
+        };
+        hog.extract_bgr(&mut self.crop, frame, bbox)
     }
 }
 

@@ -8,8 +8,10 @@
 
 use crate::classify::svm::{PtzClassifier, PtzExtractors, PtzRoute};
 use crate::classify::ClassifyError;
-use crate::classify::hog::{gray_crop, gray_mat, HogBackend};
+use crate::classify::crop_fast::WindowCropper;
+use crate::classify::hog::{crop_window_mat, gray_crop, gray_mat, HogBackend};
 use crate::image::{BgrImage, GrayImage};
+use crate::geom::Rect;
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::sim::scenario::Scenario;
 use crate::sim::{SimError, Simulator};
@@ -40,11 +42,11 @@ pub struct PtzBenchReport {
     pub fps: f64,
     pub ms_per_frame: f64,
     /// Milliseconds per frame per stage: mog2 (shrink + MOG2 + opening + components), crop
-    /// (grey copy of the crops' region), hog (both windows), svm (decider + both SVMs).
+    /// (both windows cut from the colour frame), hog (both windows), svm (decider + both SVMs).
     pub stages: BTreeMap<String, f64>,
     /// Frames whose largest blob was classified.
     pub classified_frames: usize,
-    /// Grey crop + HOG + SVM per classified crop (both routes), ms.
+    /// Crop + HOG + SVM per classified blob (both routes), ms.
     pub ms_per_crop: f64,
     /// The same loop with MOG2 at full resolution.
     pub baseline_fps: f64,
@@ -54,6 +56,19 @@ pub struct PtzBenchReport {
     /// Our loop with OpenCV's HOG instead of ours (the HOG baseline), same frames.
     pub opencv_hog_fps: f64,
     pub opencv_hog_ms_per_crop: f64,
+    /// Our loop with the reference crop (grey region copy, OpenCV pad + resize) instead of the
+    /// fused one (the crop baseline), same frames.
+    pub opencv_crop_fps: f64,
+    pub opencv_crop_ms_per_crop: f64,
+}
+
+/// How the loop cuts the HOG windows out of the colour frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CropPath {
+    /// [`WindowCropper`]: one pass from the colour frame.
+    Fused,
+    /// [`gray_crop`] then [`crop_window_mat`] (OpenCV's `copyMakeBorder` + `resize`).
+    OpenCv,
 }
 
 /// `n` still PTZ frames of the scenario at its home pose (after `skip_s` of traffic).
@@ -78,7 +93,9 @@ pub struct PtzFrameLoop<'m> {
     fg: PtzForeground,
     ex: PtzExtractors,
     models: &'m PtzClassifier,
-    crop: GrayImage,
+    path: CropPath,
+    cropper: WindowCropper,
+    grey: GrayImage,
     /// Time per stage: mog2, crop, hog, svm.
     pub times: [Duration; 4],
     pub classified: usize,
@@ -91,11 +108,18 @@ impl<'m> PtzFrameLoop<'m> {
 
     /// With the HOG of `hog` (OpenCV's for the HOG baseline).
     pub fn with_hog(params: ForegroundParams, models: &'m PtzClassifier, hog: HogBackend) -> Result<Self, PtzBenchError> {
+        Self::with_paths(params, models, hog, CropPath::Fused)
+    }
+
+    /// With the HOG of `hog` and the crop of `path`.
+    pub fn with_paths(params: ForegroundParams, models: &'m PtzClassifier, hog: HogBackend, path: CropPath) -> Result<Self, PtzBenchError> {
         Ok(Self {
             fg: PtzForeground::new(params)?,
             ex: PtzExtractors::with_backend(hog)?,
             models,
-            crop: GrayImage::new(0, 0),
+            path,
+            cropper: WindowCropper::new(),
+            grey: GrayImage::new(0, 0),
             times: [Duration::ZERO; 4],
             classified: 0,
         })
@@ -108,22 +132,55 @@ impl<'m> PtzFrameLoop<'m> {
         let t1 = Instant::now();
         self.times[0] += t1 - t0;
         let ForegroundResult::Ready { blob: Some(b) } = r else { return Ok(None) };
-        let windows = [PtzRoute::PedestrianMotorcycle.window(), PtzRoute::CarVan.window()];
-        let local = gray_crop(frame, b.bbox, &windows, &mut self.crop)?;
-        let gray = gray_mat(&self.crop)?;
-        let t2 = Instant::now();
-        let pm = self.ex.for_route(PtzRoute::PedestrianMotorcycle).extract_mat(&gray, local)?;
-        let cv = self.ex.for_route(PtzRoute::CarVan).extract_mat(&gray, local)?;
+        let (mut crop_t, mut hog_t) = (Duration::ZERO, Duration::ZERO);
+        // The reference converts the region both windows read once, as the loop used to.
+        let local = match self.path {
+            CropPath::Fused => b.bbox,
+            CropPath::OpenCv => {
+                let windows = [PtzRoute::PedestrianMotorcycle.window(), PtzRoute::CarVan.window()];
+                let local = gray_crop(frame, b.bbox, &windows, &mut self.grey)?;
+                crop_t += t1.elapsed();
+                local
+            }
+        };
+        let pm = self.window_hog(frame, local, PtzRoute::PedestrianMotorcycle, &mut crop_t, &mut hog_t)?;
+        let cv = self.window_hog(frame, local, PtzRoute::CarVan, &mut crop_t, &mut hog_t)?;
         let t3 = Instant::now();
         let _route = self.models.decider.route(b.bbox.h / b.bbox.w.max(1e-9));
         let a = self.models.pedestrian_motorcycle.predict(&pm)?.0;
         let c = self.models.car_van.predict(&cv)?.0;
         let t4 = Instant::now();
-        self.times[1] += t2 - t1;
-        self.times[2] += t3 - t2;
+        self.times[1] += crop_t;
+        self.times[2] += hog_t;
         self.times[3] += t4 - t3;
         self.classified += 1;
         Ok(Some([a, c]))
+    }
+
+    /// `route`'s descriptor of `bbox` (for [`CropPath::OpenCv`] in the grey region's pixels),
+    /// adding the crop's and the HOG's time.
+    fn window_hog(&mut self, frame: &BgrImage, bbox: Rect, route: PtzRoute, crop_t: &mut Duration, hog_t: &mut Duration) -> Result<Vec<f32>, PtzBenchError> {
+        let t0 = Instant::now();
+        let window = route.window();
+        let v = match self.path {
+            CropPath::Fused => {
+                let win = self.cropper.crop(frame, bbox, window)?;
+                let t1 = Instant::now();
+                *crop_t += t1 - t0;
+                let v = self.ex.for_route(route).compute_bytes(win)?;
+                *hog_t += t1.elapsed();
+                v
+            }
+            CropPath::OpenCv => {
+                let win = crop_window_mat(&gray_mat(&self.grey)?, bbox, window)?;
+                let t1 = Instant::now();
+                *crop_t += t1 - t0;
+                let v = self.ex.for_route(route).compute_window(&win)?;
+                *hog_t += t1.elapsed();
+                v
+            }
+        };
+        Ok(v)
     }
 }
 
@@ -165,6 +222,8 @@ pub fn run(input: &[BgrImage], models: &PtzClassifier, params: ForegroundParams,
     let base_s = time_loop(&mut base, input, n)?;
     let mut cv_hog = PtzFrameLoop::with_hog(params, models, HogBackend::OpenCv)?;
     let cv_hog_s = time_loop(&mut cv_hog, input, n)?;
+    let mut cv_crop = PtzFrameLoop::with_paths(params, models, HogBackend::Ours, CropPath::OpenCv)?;
+    let cv_crop_s = time_loop(&mut cv_crop, input, n)?;
     let ms = |d: Duration| d.as_secs_f64() * 1e3 / n as f64;
     let stages = ["mog2", "crop", "hog", "svm"].iter().zip(ours.times).map(|(k, d)| (k.to_string(), ms(d))).collect();
     let crop_ms = |lp: &PtzFrameLoop| (lp.times[1] + lp.times[2] + lp.times[3]).as_secs_f64() * 1e3 / lp.classified.max(1) as f64;
@@ -184,6 +243,8 @@ pub fn run(input: &[BgrImage], models: &PtzClassifier, params: ForegroundParams,
         speedup: base_s / ours_s,
         opencv_hog_fps: n as f64 / cv_hog_s,
         opencv_hog_ms_per_crop: crop_ms(&cv_hog),
+        opencv_crop_fps: n as f64 / cv_crop_s,
+        opencv_crop_ms_per_crop: crop_ms(&cv_crop),
     })
 }
 

@@ -42,12 +42,11 @@
 //! command is retried on a later frame.
 
 use crate::class::ObjectClass;
-use crate::classify::hog::{gray_crop, gray_mat};
 use crate::classify::svm::{PtzClassifier, PtzExtractors, PtzRoute};
 use crate::classify::ClassifyError;
 use crate::driver::{DriverError, PtzDriver, PtzPose, PtzStatus};
 use crate::geom::{angle_diff_deg, Point2, Rect};
-use crate::image::{BgrImage, GrayImage};
+use crate::image::BgrImage;
 use crate::mapping::lead::{DelayEstimator, LeadMode};
 use crate::mapping::lut::{Lookup, Lut};
 use crate::mapping::zoom::ZoomLaw;
@@ -294,8 +293,6 @@ pub struct PtzPipeline<'m> {
     zoom_law: ZoomLaw,
     models: &'m PtzClassifier,
     ex: PtzExtractors,
-    /// Grey copy of the part of the frame the current blob's crops read.
-    crop: GrayImage,
     fg: PtzForeground,
     sched: Scheduler,
     delay: DelayEstimator,
@@ -350,7 +347,6 @@ impl<'m> PtzPipeline<'m> {
             zoom_law: lut.zoom_law().copied().unwrap_or_else(ZoomLaw::paper_default),
             models,
             ex: PtzExtractors::new()?,
-            crop: GrayImage::new(0, 0),
             fg: PtzForeground::new(cfg.foreground)?,
             sched: Scheduler::new(cfg.scheduler)?,
             delay: DelayEstimator::new(cfg.prior_latency_s, cfg.prior_speed_deg_s),
@@ -676,13 +672,10 @@ impl<'m> PtzPipeline<'m> {
 
     /// Classifies one blob for `track_id` and adds its votes.
     fn classify_blob(&mut self, frame: &BgrImage, bbox: Rect, track_id: u64) -> Result<Option<crate::classify::svm::PtzAnswer>, PtzLoopError> {
-        let windows = [PtzRoute::PedestrianMotorcycle.window(), PtzRoute::CarVan.window()];
-        let local = gray_crop(frame, bbox, &windows, &mut self.crop)?;
-        let gray = gray_mat(&self.crop)?;
         let hw = bbox.h / bbox.w.max(1e-9);
         let route = self.models.decider.route(hw);
-        let pm = self.models.pedestrian_motorcycle.predict(&self.ex.for_route(PtzRoute::PedestrianMotorcycle).extract_mat(&gray, local)?)?.0;
-        let cvan = self.models.car_van.predict(&self.ex.for_route(PtzRoute::CarVan).extract_mat(&gray, local)?)?.0;
+        let pm = self.models.pedestrian_motorcycle.predict(&self.ex.extract_bgr(PtzRoute::PedestrianMotorcycle, frame, bbox)?)?.0;
+        let cvan = self.models.car_van.predict(&self.ex.extract_bgr(PtzRoute::CarVan, frame, bbox)?)?.0;
         let ptz_only = if route == PtzRoute::CarVan { cvan } else { pm };
         let omni = self.omni_class.get(&track_id).copied();
         let hybrid_route = omni.map(PtzRoute::for_class);
