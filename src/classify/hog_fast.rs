@@ -16,12 +16,20 @@
 //!     K[hx*2+cx](o) * K[hy*2+cy](p) * vote(15(by+hy) + p, 15(bx+hx) + o)
 //! ```
 //!
-//! which we compute once per 15 x 15 cell, separably: each pixel adds its two votes, times the
-//! four vertical kernels' weights at its row (one 4-lane multiply-add per vote), into its
-//! column's `[bin][ky]` sums for the cell row; a horizontal pass reduces each cell's 15 columns
-//! with the four kernels; each block adds its four cells' terms. Buffers are kept between calls
-//! (no allocation per window); where the CPU has AVX2 and FMA the same code runs compiled for
-//! them.
+//! which we compute once per 15 x 15 cell, separably, in passes that vectorise:
+//!
+//! 1. per image row, one 8-lane pass gives every pixel's gradient, magnitude, OpenCV's
+//!    `fastAtan2` polynomial angle in bins and its split between the two nearest bins (a lower
+//!    bin *slot* and two votes; bin slots make the two bins adjacent, see [`SLOTS`]);
+//! 2. each pixel adds its two votes, times the four vertical kernels' weights at its row, into
+//!    its column's `[slot][ky]` sums for the cell row (one 8-float multiply-add, the two slots
+//!    being adjacent);
+//! 3. per cell and horizontal kernel, the kernel's non-zero columns are summed, all 36
+//!    (bin, ky) sums at once in registers;
+//! 4. each block adds its four cells' terms and is L2-Hys normalised.
+//!
+//! Buffers are kept between calls (no allocation per window); where the CPU has AVX2 and FMA
+//! the same code runs compiled for them.
 
 use super::hog::{BINS, BLOCK, CELL, STRIDE};
 use super::ClassifyError;
@@ -30,7 +38,7 @@ const C: usize = CELL as usize;
 const NB: usize = BINS as usize;
 /// Kernels per axis: (block half 0/1) x (cell 0/1 of the block).
 const NK: usize = 4;
-/// Cells per column chunk: 8 x 15 columns of `[bin][ky]` sums are 17 KB, in L1 with the rest.
+/// Cells per column chunk: 8 x 15 columns of `[slot][ky]` sums are 21 KB, in L1 with the rest.
 const CHUNK_CELLS: usize = 8;
 /// Values in one block's histogram (2 x 2 cells x bins).
 const BLOCK_LEN: usize = 4 * NB;
@@ -49,6 +57,15 @@ const ATAN_P7: f32 = (-0.044_326_555_547_921_28 * DEG_PER_RAD * BINS_PER_DEG) as
 const QUARTER: f32 = BINS as f32 / 2.0;
 const HALF: f32 = BINS as f32;
 
+/// Bin slots per column: slot `s` = bin `s - 1` for 1..=9, slot 0 = bin 8 (the lower bin of
+/// angles below half a bin) and slot 10 = bin 0 (the upper bin of angles in bin 8), so a pixel's
+/// two votes go to adjacent slots `s`, `s + 1` without a wrap test; the ends are folded in
+/// before the horizontal pass.
+const SLOTS: usize = NB + 2;
+
+/// One column's vertical sums: `[slot][ky]`.
+type Column = [[f32; NK]; SLOTS];
+
 /// HOG of one window size, with its tables and work buffers (one per thread).
 #[derive(Debug, Clone)]
 pub struct FastHog {
@@ -61,20 +78,18 @@ pub struct FastHog {
     kern: [[f32; C]; NK],
     /// The same, kernel-minor: `kern_t[offset]` = the four kernels' weights at that offset.
     kern_t: [[f32; NK]; C],
-    /// Runs of offsets in a cell with the same kernels non-zero: (first, end, bit mask).
-    runs: Vec<(usize, usize, u8)>,
-    /// One image row chunk: x and y derivatives, each pixel's lower and upper bin and its votes
-    /// for them.
+    /// Per kernel, the offsets where it is non-zero (a run).
+    support: [std::ops::Range<usize>; NK],
+    /// One image row chunk: x derivative, each pixel's lower bin slot and its votes for the
+    /// slot and the next.
     dx: Vec<f32>,
-    dy: Vec<f32>,
-    bin0: Vec<u32>,
-    bin1: Vec<u32>,
+    slot: Vec<u32>,
     a0: Vec<f32>,
     a1: Vec<f32>,
-    /// The current cell row chunk's column sums: `[x][bin]`, lanes = the four vertical kernels.
-    vert: Vec<[f32; NK]>,
-    /// Every cell's terms: `[cell row][cell column][bin][kx]`, lanes = ky.
-    cells: Vec<[f32; NK]>,
+    /// The current cell row chunk's column sums.
+    vert: Vec<Column>,
+    /// Every cell's terms: `[cell row][cell column][kx][bin]`, lanes = ky.
+    cells: Vec<[[f32; NK]; NB]>,
     #[cfg(target_arch = "x86_64")]
     avx2_fma: bool,
 }
@@ -97,14 +112,11 @@ impl FastHog {
                 *v = kern[k][o];
             }
         }
-        let mask = |o: usize| (0..NK).filter(|&k| kern[k][o] != 0.0).fold(0u8, |m, k| m | 1 << k);
-        let mut runs: Vec<(usize, usize, u8)> = Vec::new();
-        for o in 0..C {
-            match runs.last_mut() {
-                Some(r) if r.2 == mask(o) => r.1 = o + 1,
-                _ => runs.push((o, o + 1, mask(o))),
-            }
-        }
+        let support = std::array::from_fn(|k| {
+            let first = kern[k].iter().position(|&v| v != 0.0).unwrap_or(C);
+            let end = kern[k].iter().rposition(|&v| v != 0.0).map_or(first, |i| i + 1);
+            first..end
+        });
         Ok(Self {
             w: width,
             h: height,
@@ -112,15 +124,13 @@ impl FastHog {
             ny,
             kern,
             kern_t,
-            runs,
+            support,
             dx: vec![0.0; chunk],
-            dy: vec![0.0; chunk],
-            bin0: vec![0; chunk],
-            bin1: vec![0; chunk],
+            slot: vec![0; chunk],
             a0: vec![0.0; chunk],
             a1: vec![0.0; chunk],
-            vert: vec![[0.0; NK]; chunk * NB],
-            cells: vec![[0.0; NK]; ny * nx * NB * NK],
+            vert: vec![[[0.0; NK]; SLOTS]; chunk],
+            cells: vec![[[0.0; NK]; NB]; ny * nx * NK],
             #[cfg(target_arch = "x86_64")]
             avx2_fma: std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
         })
@@ -176,43 +186,32 @@ impl FastHog {
             for cx0 in (0..nx).step_by(CHUNK_CELLS) {
                 let cx1 = (cx0 + CHUNK_CELLS).min(nx);
                 let (x0, x1) = (cx0 * C, cx1 * C);
-                let vert = &mut self.vert[..(x1 - x0) * NB];
-                vert.fill([0.0; NK]);
+                let n = x1 - x0;
+                let vert = &mut self.vert[..n];
+                vert.fill([[0.0; NK]; SLOTS]);
                 for p in 0..C {
                     let y = cy * C + p;
                     // Reflect-101 border, as OpenCV: rows -1 and h read rows 1 and h-2.
                     let up = if y == 0 { 1 } else { y - 1 };
                     let down = if y + 1 == h { h - 2 } else { y + 1 };
                     let row = |r: usize| &img[r * w..(r + 1) * w];
-                    let n = x1 - x0;
-                    let (bin0, bin1, a0, a1) = (&mut self.bin0[..n], &mut self.bin1[..n], &mut self.a0[..n], &mut self.a1[..n]);
-                    gradient_row::<FMA>(row(up), row(y), row(down), x0, &mut self.dx[..n], &mut self.dy[..n], bin0, bin1, a0, a1);
+                    let (slot, a0, a1) = (&mut self.slot[..n], &mut self.a0[..n], &mut self.a1[..n]);
+                    gradient_row::<FMA>(row(up), row(y), row(down), x0, &mut self.dx[..n], slot, a0, a1);
                     let kv = self.kern_t[p];
-                    for ((((col, &b0), &b1), &v0), &v1) in vert.chunks_exact_mut(NB).zip(&*bin0).zip(&*bin1).zip(&*a0).zip(&*a1) {
-                        let s = &mut col[b0 as usize];
+                    for (((col, &s), &v0), &v1) in vert.iter_mut().zip(&*slot).zip(&*a0).zip(&*a1) {
+                        // s <= 9 always; the min lets the compiler drop the bounds checks.
+                        let s = (s as usize).min(SLOTS - 2);
                         for k in 0..NK {
-                            s[k] = madd::<FMA>(v0, kv[k], s[k]);
+                            col[s][k] = madd::<FMA>(v0, kv[k], col[s][k]);
                         }
-                        let s = &mut col[b1 as usize];
                         for k in 0..NK {
-                            s[k] = madd::<FMA>(v1, kv[k], s[k]);
+                            col[s + 1][k] = madd::<FMA>(v1, kv[k], col[s + 1][k]);
                         }
                     }
                 }
-                let cells = &mut self.cells[(cy * nx + cx0) * NB * NK..(cy * nx + cx1) * NB * NK];
-                for (cols, dst) in vert.chunks_exact(C * NB).zip(cells.chunks_exact_mut(NB * NK)) {
-                    for (b, dst) in dst.chunks_exact_mut(NK).enumerate() {
-                        let mut acc = [[0.0f32; NK]; NK];
-                        for &(o0, o1, mask) in &self.runs {
-                            match mask {
-                                0b1101 => horizontal::<0b1101, FMA>(cols, b, o0..o1, &self.kern, &mut acc),
-                                0b1011 => horizontal::<0b1011, FMA>(cols, b, o0..o1, &self.kern, &mut acc),
-                                0b1001 => horizontal::<0b1001, FMA>(cols, b, o0..o1, &self.kern, &mut acc),
-                                _ => horizontal::<0b1111, FMA>(cols, b, o0..o1, &self.kern, &mut acc),
-                            }
-                        }
-                        dst.copy_from_slice(&acc);
-                    }
+                let cells = &mut self.cells[(cy * nx + cx0) * NK..(cy * nx + cx1) * NK];
+                for (cols, dst) in vert.chunks_exact_mut(C).zip(cells.chunks_exact_mut(NK)) {
+                    horizontal::<FMA>(cols, &self.kern, &self.support, dst);
                 }
             }
         }
@@ -230,20 +229,27 @@ fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
     }
 }
 
-/// Adds columns `os` of one cell (`cols` = `[offset][bin]`, lanes ky) for bin `b` into
-/// `acc[kx]` with the kernels of `MASK`.
+/// One cell's terms `dst[kx][bin][ky]` from its 15 columns' vertical sums: folds the wrap
+/// slots into their bins, then per kernel adds its non-zero columns, all 36 (bin, ky) sums at
+/// once (kept in registers).
 #[inline(always)]
-fn horizontal<const MASK: u8, const FMA: bool>(cols: &[[f32; NK]], b: usize, os: std::ops::Range<usize>, kern: &[[f32; C]; NK], acc: &mut [[f32; NK]; NK]) {
-    for o in os {
-        let v = cols[o * NB + b];
-        for (kx, acc) in acc.iter_mut().enumerate() {
-            if MASK & (1 << kx) != 0 {
-                let k = kern[kx][o];
+fn horizontal<const FMA: bool>(cols: &mut [Column], kern: &[[f32; C]; NK], support: &[std::ops::Range<usize>; NK], dst: &mut [[[f32; NK]; NB]]) {
+    for col in cols.iter_mut() {
+        for l in 0..NK {
+            col[NB][l] += col[0][l];
+            col[1][l] += col[NB + 1][l];
+        }
+    }
+    for ((k, os), dst) in kern.iter().zip(support).zip(dst) {
+        let mut acc = [[0.0f32; NK]; NB];
+        for (col, &kv) in cols[os.clone()].iter().zip(&k[os.clone()]) {
+            for (a, v) in acc.iter_mut().zip(&col[1..=NB]) {
                 for l in 0..NK {
-                    acc[l] = madd::<FMA>(k, v[l], acc[l]);
+                    a[l] = madd::<FMA>(kv, v[l], a[l]);
                 }
             }
         }
+        *dst = acc;
     }
 }
 
@@ -278,24 +284,13 @@ fn kernels() -> [[f32; C]; NK] {
 
 /// Columns `x0 .. x0 + n` of one image row (`n` = the outputs' length): centred derivatives,
 /// magnitude, OpenCV's angle (in bins, folded to 0..180° as unsigned gradients are) and its
-/// linear split between the two nearest of the 9 bins (`bin0`/`bin1` = lower and upper bin,
-/// `a0`/`a1` = their votes).
+/// linear split between the two nearest of the 9 bins (`slot` = the lower bin's slot, see
+/// [`SLOTS`]; `a0`/`a1` = the votes for it and the next). One pass of 8-lane arithmetic.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn gradient_row<const FMA: bool>(
-    up: &[u8],
-    cur: &[u8],
-    down: &[u8],
-    x0: usize,
-    dx: &mut [f32],
-    dy: &mut [f32],
-    bin0: &mut [u32],
-    bin1: &mut [u32],
-    a0: &mut [f32],
-    a1: &mut [f32],
-) {
+fn gradient_row<const FMA: bool>(up: &[u8], cur: &[u8], down: &[u8], x0: usize, dx: &mut [f32], slot: &mut [u32], a0: &mut [f32], a1: &mut [f32]) {
     let (w, n) = (cur.len(), dx.len());
-    let (up, down, dy, bin0, bin1, a0, a1) = (&up[x0..x0 + n], &down[x0..x0 + n], &mut dy[..n], &mut bin0[..n], &mut bin1[..n], &mut a0[..n], &mut a1[..n]);
+    let (up, down, slot, a0, a1) = (&up[x0..x0 + n], &down[x0..x0 + n], &mut slot[..n], &mut a0[..n], &mut a1[..n]);
     // Reflect-101: columns -1 and w read columns 1 and w-2, so dx is 0 at both image ends.
     let (i0, i1) = (x0.max(1), (x0 + n).min(w - 1));
     for ((d, &r), &l) in dx[i0 - x0..i1 - x0].iter_mut().zip(&cur[i0 + 1..i1 + 1]).zip(&cur[i0 - 1..i1 - 1]) {
@@ -307,16 +302,13 @@ fn gradient_row<const FMA: bool>(
     if x0 + n == w {
         dx[n - 1] = 0.0;
     }
-    for x in 0..n {
-        dy[x] = f32::from(down[x]) - f32::from(up[x]);
-    }
     // Adding and subtracting 1.5 * 2^23 rounds to an integer (|t| < 2^22) with float ops only,
     // which vectorise without SSE4.1's round; adding 2^23 to a small whole float puts it in
     // the low mantissa bits (a vectorisable float-to-int for 0..=15).
     const ROUND: f32 = 12_582_912.0;
     const TO_INT: f32 = 8_388_608.0;
-    for x in 0..n {
-        let (gx, gy) = (dx[x], dy[x]);
+    for (((((&gx, &u), &d), s), a0), a1) in dx.iter().zip(up).zip(down).zip(slot).zip(a0).zip(a1) {
+        let gy = (i32::from(d) - i32::from(u)) as f32;
         let mag = madd::<FMA>(gx, gx, gy * gy).sqrt();
         // OpenCV's atan_f32 of the first quadrant (ax >= ay: the polynomial; else 90° minus it).
         let (ax, ay) = (gx.abs(), gy.abs());
@@ -327,8 +319,10 @@ fn gradient_row<const FMA: bool>(
         let mut a = madd::<FMA>(madd::<FMA>(madd::<FMA>(ATAN_P7, cc, ATAN_P5), cc, ATAN_P3), cc, ATAN_P1) * c;
         a = if steep { QUARTER - a } else { a };
         // OpenCV's 180° - a (x < 0) and 360° - a (y < 0) modulo 180°: 180° - a when exactly
-        // one is negative (the products of these integers are exact).
-        a = if gx * gy < 0.0 { HALF - a } else { a };
+        // one is negative. The sign bits decide (one test, no multiply); where one derivative
+        // is +0 this differs from the product's sign only in angles with equal votes: 90°
+        // either way, or 0° against 180°, which both split half and half between bins 8 and 0.
+        a = if ((gx.to_bits() ^ gy.to_bits()) as i32) < 0 { HALF - a } else { a };
         let t = a - 0.5;
         let lower = if FMA {
             t.floor()
@@ -341,35 +335,26 @@ fn gradient_row<const FMA: bool>(
             }
         };
         let frac = t - lower;
-        a0[x] = mag * (1.0 - frac);
-        a1[x] = mag * frac;
-        // t is in [-0.5, 8.5]: only -1 wraps (to 8), and only 8's upper bin (to 0).
-        let b0 = if lower < 0.0 { lower + NB as f32 } else { lower };
-        let b1 = if b0 == (NB - 1) as f32 { 0.0 } else { b0 + 1.0 };
-        bin0[x] = (b0 + TO_INT).to_bits() & 15;
-        bin1[x] = (b1 + TO_INT).to_bits() & 15;
+        *a0 = mag * (1.0 - frac);
+        *a1 = mag * frac;
+        // t is in [-0.5, 8.5]: lower in -1..=8, its slot lower + 1 (see SLOTS).
+        *s = (lower + (1.0 + TO_INT)).to_bits() & 15;
     }
 }
 
 /// Each block's 36 values from its four cells' terms, L2-Hys normalised, in OpenCV's order.
 #[inline(always)]
-fn assemble_blocks(cells: &[[f32; NK]], nx: usize, ny: usize, out: &mut [f32]) {
-    let at = |cy: usize, ky: usize, kx: usize, b: usize, cx: usize| cells[((cy * nx + cx) * NB + b) * NK + kx][ky];
+fn assemble_blocks(cells: &[[[f32; NK]; NB]], nx: usize, ny: usize, out: &mut [f32]) {
     let nby = ny - 1;
-    for bx in 0..nx - 1 {
-        for by in 0..nby {
-            let hist = &mut out[(bx * nby + by) * BLOCK_LEN..(bx * nby + by + 1) * BLOCK_LEN];
-            for cx in 0..2 {
-                for cy in 0..2 {
-                    for b in 0..NB {
-                        let mut s = 0.0;
-                        for hx in 0..2 {
-                            for hy in 0..2 {
-                                s += at(by + hy, hy * 2 + cy, hx * 2 + cx, b, bx + hx);
-                            }
-                        }
-                        hist[(cx * 2 + cy) * NB + b] = s;
-                    }
+    for (bx, col) in out.chunks_exact_mut(nby * BLOCK_LEN).enumerate() {
+        for (by, hist) in col.chunks_exact_mut(BLOCK_LEN).enumerate() {
+            // Cell (bx + hx, by + hy)'s terms for the block's cell (cx, cy).
+            let at = |hx: usize, hy: usize, cx: usize| &cells[((by + hy) * nx + bx + hx) * NK + hx * 2 + cx];
+            for (i, cell) in hist.chunks_exact_mut(NB).enumerate() {
+                let (cx, cy) = (i / 2, i % 2);
+                let (t00, t01, t10, t11) = (at(0, 0, cx), at(0, 1, cx), at(1, 0, cx), at(1, 1, cx));
+                for (b, v) in cell.iter_mut().enumerate() {
+                    *v = t00[b][cy] + t01[b][2 + cy] + t10[b][cy] + t11[b][2 + cy];
                 }
             }
             normalize_l2hys(hist);
@@ -377,17 +362,28 @@ fn assemble_blocks(cells: &[[f32; NK]], nx: usize, ny: usize, out: &mut [f32]) {
     }
 }
 
+/// Sum of squares in 8 running sums (vectorisable; OpenCV sums in SIMD lanes too).
+#[inline(always)]
+fn sum_sq(v: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let mut chunks = v.chunks_exact(8);
+    for ch in &mut chunks {
+        for (a, x) in acc.iter_mut().zip(ch) {
+            *a += x * x;
+        }
+    }
+    let rest: f32 = chunks.remainder().iter().map(|x| x * x).sum();
+    acc.iter().sum::<f32>() + rest
+}
+
 /// OpenCV's L2-Hys: scale by 1 / (‖h‖ + 0.1 · len), clip at 0.2, scale by 1 / (‖h‖ + 1e-3).
 #[inline(always)]
 fn normalize_l2hys(hist: &mut [f32]) {
-    let sum: f32 = hist.iter().map(|v| v * v).sum();
-    let scale = 1.0 / (sum.sqrt() + hist.len() as f32 * 0.1);
-    let mut sum2 = 0.0f32;
+    let scale = 1.0 / (sum_sq(hist).sqrt() + hist.len() as f32 * 0.1);
     for v in hist.iter_mut() {
         *v = (*v * scale).min(0.2);
-        sum2 += *v * *v;
     }
-    let scale2 = 1.0 / (sum2.sqrt() + 1e-3);
+    let scale2 = 1.0 / (sum_sq(hist).sqrt() + 1e-3);
     for v in hist.iter_mut() {
         *v *= scale2;
     }
