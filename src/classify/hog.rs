@@ -173,7 +173,7 @@ pub fn gray_from_mat(m: &Mat) -> Result<GrayImage, ClassifyError> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HogBackend {
-    /// [`FastHog`]: separable cell sums, ~2.8x faster than OpenCV's (benches/ptz.rs).
+    /// [`FastHog`]: separable cell sums, ~3.5-4x faster than OpenCV's (benches/ptz.rs).
     Ours,
     /// OpenCV's `HOGDescriptor::compute`.
     OpenCv,
