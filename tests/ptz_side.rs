@@ -269,3 +269,53 @@ mod hybrid {
         assert!(lead_by_name("paper").is_ok() && lead_by_name("sideways").is_err());
     }
 }
+
+/// The classify zoom cap's height estimate ([`GroundTrack::height_deg`], from the omni box
+/// through the LUT) against the object's true height in a 1x PTZ view pointed at it.
+#[test]
+fn the_omni_box_through_the_lut_estimates_the_ptz_view_height() {
+    use hybridcam::driver::PtzPose;
+    use hybridcam::mapping::lut::Lookup;
+    use hybridcam::omni::pipeline::OmniTrack;
+    use hybridcam::ptz::entry::GroundTrack;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let lut = Lut::load(&root.join("lut/default.json")).unwrap();
+    let mut sim = Simulator::new(scenario(&["ptz.width=512", "ptz.height=384"])).unwrap();
+    let (w, h) = (512.0, 384.0);
+    let f = (w / 2.0) / 27.5f64.to_radians().tan();
+    let (mut omni, mut ptz) = (BgrImage::new(0, 0), BgrImage::new(0, 0));
+    let mut ratios: Vec<(ObjectClass, f64)> = Vec::new();
+    for frame in 0..750 {
+        sim.step();
+        if frame % 15 != 0 {
+            continue;
+        }
+        sim.render_omni(&mut omni);
+        let objects: Vec<_> = sim.truth().objects.into_iter().filter(|o| o.visible_fraction > 0.97 && o.omni_bbox.is_some_and(|b| b.area() > 60.0)).collect();
+        for o in objects {
+            let b = o.omni_bbox.unwrap();
+            let Lookup::Reachable { pan_deg, tilt_deg, .. } = lut.lookup(b.center()) else { continue };
+            let pose = PtzPose::new(pan_deg, tilt_deg, 1.0);
+            sim.render_ptz(pose, pose, &mut ptz);
+            let t = sim.truth();
+            let Some(p) = t.objects.iter().find(|x| x.id == o.id).filter(|x| x.ptz_visible_fraction > 0.97).and_then(|x| x.ptz_bbox) else { continue };
+            if p.y <= 1.0 || p.bottom() >= h - 1.0 {
+                continue;
+            }
+            let truth_deg = ((p.bottom() - h / 2.0) / f).atan().to_degrees() - ((p.y - h / 2.0) / f).atan().to_degrees();
+            let track = OmniTrack::at_box(1, b, hybridcam::geom::Point2::new(0.0, 0.0));
+            let g = GroundTrack::of(&lut, &track, 25.0).unwrap();
+            ratios.push((o.class, g.height_deg / truth_deg));
+        }
+    }
+    // Pedestrians: about right. Cars: over (the box's tilt range spans the car's length on the
+    // ground as well as its height), so the cap zooms them out more, never in too far.
+    for (class, lo, hi) in [(ObjectClass::Pedestrian, 0.7, 1.3), (ObjectClass::Car, 1.1, 2.5)] {
+        let mut r: Vec<f64> = ratios.iter().filter(|(c, _)| *c == class).map(|&(_, r)| r).collect();
+        r.sort_by(f64::total_cmp);
+        assert!(r.len() >= 5, "{class:?}: only {} samples", r.len());
+        let median = r[r.len() / 2];
+        println!("{class:?}: {} samples, estimate / truth: median {median:.2}, range {:.2}–{:.2}", r.len(), r[0], r[r.len() - 1]);
+        assert!(median > lo && median < hi, "{class:?}: median {median}");
+    }
+}

@@ -406,7 +406,8 @@ mod tests {
                 let (a, b) = (ours.compute_window(&img).unwrap(), cvh.compute_window(&img).unwrap());
                 assert_eq!(a.len(), b.len());
                 let (i, d) = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).enumerate().fold((0, 0.0f32), |m, (i, d)| if d > m.1 { (i, d) } else { m });
-                assert!(d <= 1e-3, "{window:?} {name}: element {i} ours {} OpenCV {} (|diff| {d})", a[i], b[i]);
+                // Float rounding only (the largest seen is ~8e-7).
+                assert!(d <= 1e-5, "{window:?} {name}: element {i} ours {} OpenCV {} (|diff| {d})", a[i], b[i]);
                 worst = worst.max(d);
                 if name != "flat" {
                     assert!(b.iter().any(|&v| v > 0.01), "{window:?} {name}: a test image without gradient");

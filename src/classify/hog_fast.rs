@@ -235,9 +235,12 @@ fn madd<const FMA: bool>(a: f32, b: f32, c: f32) -> f32 {
 #[inline(always)]
 fn horizontal<const FMA: bool>(cols: &mut [Column], kern: &[[f32; C]; NK], support: &[std::ops::Range<usize>; NK], dst: &mut [[[f32; NK]; NB]]) {
     for col in cols.iter_mut() {
-        for l in 0..NK {
-            col[NB][l] += col[0][l];
-            col[1][l] += col[NB + 1][l];
+        let (below, above) = (col[0], col[NB + 1]);
+        for (d, v) in col[NB].iter_mut().zip(below) {
+            *d += v;
+        }
+        for (d, v) in col[1].iter_mut().zip(above) {
+            *d += v;
         }
     }
     for ((k, os), dst) in kern.iter().zip(support).zip(dst) {

@@ -117,6 +117,27 @@ pub struct OmniTrack {
     pub blob: Option<usize>,
 }
 
+impl OmniTrack {
+    /// A confirmed, unclassified track in the region at `bbox` (centroid at its centre) moving
+    /// `velocity` px/frame: what planning code needs from a track, for tests and tools that
+    /// start from a box rather than from the omni loop.
+    pub fn at_box(id: u64, bbox: crate::geom::Rect, velocity: crate::geom::Point2) -> Self {
+        Self {
+            id,
+            state: TrackState::Confirmed,
+            bbox,
+            centroid: bbox.center(),
+            velocity,
+            theta_deg: 0.0,
+            in_region: true,
+            frame_class: None,
+            class: None,
+            votes: [0; 4],
+            blob: None,
+        }
+    }
+}
+
 /// What the PTZ side and the dashboard are told.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "event", rename_all = "snake_case")]

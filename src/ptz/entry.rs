@@ -41,6 +41,12 @@ pub struct GroundTrack {
     pub vel: [f64; 2],
     /// Half the object's extent along its motion.
     pub half_extent: f64,
+    /// The object's vertical extent as the PTZ sees it now, degrees (0: unknown): the tilt range
+    /// of the LUT directions of its omni box's corners and edge middles. The LUT is calibrated
+    /// on ground points, so a box corner at the object's top maps to the ground point behind the
+    /// object on that ray — which the PTZ, mounted near the omni camera, sees in about the
+    /// direction of the object's top.
+    pub height_deg: f64,
 }
 
 impl GroundTrack {
@@ -72,7 +78,17 @@ impl GroundTrack {
         } else {
             0.0
         };
-        Some(Self { pos: q0, vel, half_extent })
+        let tilts = [(0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (0.0, 0.5), (1.0, 0.5), (0.0, 1.0), (0.5, 1.0), (1.0, 1.0)].map(|(fx, fy)| match lut.lookup(Point2::new(b.x + fx * b.w, b.y + fy * b.h)) {
+            Lookup::Reachable { tilt_deg, .. } => Some(tilt_deg),
+            Lookup::Unreachable => None,
+        });
+        let height_deg = if tilts.iter().all(Option::is_some) {
+            let t = tilts.map(|t| t.unwrap_or(0.0));
+            t.iter().copied().fold(f64::MIN, f64::max) - t.iter().copied().fold(f64::MAX, f64::min)
+        } else {
+            0.0
+        };
+        Some(Self { pos: q0, vel, half_extent, height_deg })
     }
 
     pub fn at(&self, t_s: f64) -> [f64; 2] {
@@ -86,12 +102,33 @@ pub fn view_half_angles(hfov_1x_deg: f64, zoom: f64, w: f64, h: f64) -> (f64, f6
     (t.atan().to_degrees(), (t * h / w).atan().to_degrees())
 }
 
+/// The zoom at which an object `height_deg` tall fills `fill` of the frame height, for a view
+/// `half_v_1x_deg` high (half angle) at 1x; infinite for an object of unknown (0) height.
+pub fn zoom_to_fill(height_deg: f64, fill: f64, half_v_1x_deg: f64) -> f64 {
+    if height_deg <= 0.0 {
+        return f64::INFINITY;
+    }
+    half_v_1x_deg.to_radians().tan() / (height_deg / 2.0 / fill).to_radians().tan().max(1e-9)
+}
+
 /// The view centre (pan, tilt) for a classify job, and the predicted seconds until the camera
 /// has settled there (module docs). `margin_s`: how far (in seconds of the object's motion) the
 /// object should still be outside the view edge at that moment, for errors in the move time.
 /// `move_time(pan, tilt)` is the command-to-settle time for a move to that pose. A still object
 /// is centred. `None` when the object would be at or above the horizon by then.
-pub fn entry_aim(t: &GroundTrack, half_view: (f64, f64), margin_s: f64, mut move_time: impl FnMut(f64, f64) -> f64) -> Option<(f64, f64, f64)> {
+///
+/// With `on_path`, the centre found by stepping ahead of the object in pan/tilt angles is then
+/// moved onto the object's own predicted ground path, so the object crosses the view through
+/// the middle: a straight path is curved in those angles, and for pedestrians passing close to
+/// the camera the step can leave the view well above their path (they cross along the bottom
+/// edge, cut off). Measured in `PtzLoopConfig::classify_aim_on_path`.
+pub fn entry_aim(
+    t: &GroundTrack,
+    half_view: (f64, f64),
+    margin_s: f64,
+    on_path: bool,
+    mut move_time: impl FnMut(f64, f64) -> f64,
+) -> Option<(f64, f64, f64)> {
     let (mut pan, mut tilt) = direction_of(t.pos);
     let speed = t.vel[0].hypot(t.vel[1]);
     if speed < 1e-9 {
@@ -126,7 +163,49 @@ pub fn entry_aim(t: &GroundTrack, half_view: (f64, f64), margin_s: f64, mut move
             break;
         }
     }
-    (tilt < 0.0).then_some((pan, tilt, settle))
+    if !on_path {
+        return (tilt < 0.0).then_some((pan, tilt, settle));
+    }
+    // Onto the path: the point of the object's predicted ground path nearest (in view angle) to
+    // the view centre found above, searched over the next `PATH_SEARCH_S`.
+    let c = unit_of(pan, tilt);
+    let cos_to = |s: f64| {
+        let (p, q) = direction_of(t.at(s));
+        let u = unit_of(p, q);
+        u[0] * c[0] + u[1] * c[1] + u[2] * c[2]
+    };
+    let (mut best, mut best_cos) = (settle, cos_to(settle));
+    let step = 0.02;
+    for k in 1..=(PATH_SEARCH_S / step) as usize {
+        let s = settle + k as f64 * step;
+        let v = cos_to(s);
+        if v > best_cos {
+            (best, best_cos) = (s, v);
+        }
+    }
+    // Refine by golden-section search in the bracketing steps.
+    let (mut lo, mut hi) = ((best - step).max(settle), best + step);
+    for _ in 0..30 {
+        let (m1, m2) = (hi - 0.618 * (hi - lo), lo + 0.618 * (hi - lo));
+        if cos_to(m1) > cos_to(m2) {
+            hi = m2;
+        } else {
+            lo = m1;
+        }
+    }
+    let centre_s = 0.5 * (lo + hi);
+    let (p, q) = direction_of(t.at(centre_s));
+    let (pan, tilt) = (crate::geom::wrap_deg(p), q);
+    (tilt < 0.0).then_some((pan, tilt, move_time(pan, tilt).max(0.0)))
+}
+
+/// How far ahead a classify view's centre may lie on the object's path, seconds.
+const PATH_SEARCH_S: f64 = 10.0;
+
+/// Unit vector of a direction in the frame of [`ground_of`] (z up).
+fn unit_of(pan_deg: f64, tilt_deg: f64) -> [f64; 3] {
+    let (p, t) = (pan_deg.to_radians(), tilt_deg.to_radians());
+    [t.cos() * p.cos(), t.cos() * p.sin(), t.sin()]
 }
 
 #[cfg(test)]
@@ -161,9 +240,9 @@ mod tests {
     fn entry_aim_puts_the_object_just_outside_the_settled_view() {
         // Crossing in front of the camera 3 heights away, moving +y at 1 height/s; the camera
         // settles 0.5 s after any command.
-        let track = GroundTrack { pos: [3.0, -1.5], vel: [0.0, 1.0], half_extent: 0.2 };
+        let track = GroundTrack { pos: [3.0, -1.5], vel: [0.0, 1.0], half_extent: 0.2, height_deg: 0.0 };
         let half = (8.0, 6.0);
-        let (pan, tilt, settle) = entry_aim(&track, half, 0.1, |_, _| 0.5).unwrap();
+        let (pan, tilt, settle) = entry_aim(&track, half, 0.1, true, |_, _| 0.5).unwrap();
         assert!((settle - 0.5).abs() < 1e-12);
         // At settle the object is outside the view, upstream (negative x offset), by at least its
         // half extent; soon after it is inside, near the horizontal middle.
@@ -173,22 +252,97 @@ mod tests {
         assert!(ox.abs() < half.0 && oy.abs() < half.1, "{ox} {oy}");
         // A faster object needs the view farther ahead.
         let fast = GroundTrack { vel: [0.0, 2.0], ..track };
-        let (pan2, _, _) = entry_aim(&fast, half, 0.1, |_, _| 0.5).unwrap();
+        let (pan2, _, _) = entry_aim(&fast, half, 0.1, true, |_, _| 0.5).unwrap();
         assert!(pan2 > pan + 5.0, "{pan} {pan2}");
+    }
+
+    /// Where ground point `q` appears in a still view centred on ground point `centre` (no roll), as
+        /// tangent-plane offsets (right, up) from the view centre: the pixel offset divided by the focal
+        /// length. `None` behind the camera. Both points are in camera heights ([`ground_of`]).
+    fn view_offset(centre: [f64; 2], q: [f64; 2]) -> Option<(f64, f64)> {
+        let f = [centre[0], centre[1], -1.0];
+        let d = [q[0], q[1], -1.0];
+        let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let norm = |a: [f64; 3]| {
+            let n = dot(a, a).sqrt().max(1e-12);
+            [a[0] / n, a[1] / n, a[2] / n]
+        };
+        let f = norm(f);
+        // Horizontal right vector (f x up) and the view's up vector (right x f).
+        let right = norm([f[1], -f[0], 0.0]);
+        let up = [right[1] * f[2] - right[2] * f[1], right[2] * f[0] - right[0] * f[2], right[0] * f[1] - right[1] * f[0]];
+        let z = dot(d, f);
+        (z > 1e-9).then(|| (dot(d, right) / z, dot(d, up) / z))
+    }
+
+    /// Normalised view position (1 = edge) of the object at `t` in the view centred on (pan, tilt).
+    fn in_view(track: &GroundTrack, t: f64, pan: f64, tilt: f64, half: (f64, f64)) -> (f64, f64) {
+        let (x, y) = view_offset(ground_of(pan, tilt).unwrap(), track.at(t)).unwrap();
+        (x / half.0.to_radians().tan(), y / half.1.to_radians().tan())
+    }
+
+    #[test]
+    fn a_near_object_crosses_the_settled_view_through_its_middle() {
+        // A pedestrian passing 1.3 camera heights away, across the view, at zoom 1 (55° x 42°).
+        let half = view_half_angles(55.0, 1.0, 1024.0, 768.0);
+        let track = GroundTrack { pos: [1.0, -0.8], vel: [0.0, 0.35], half_extent: 0.05, height_deg: 0.0 };
+        let (pan, tilt, settle) = entry_aim(&track, half, 0.2, true, |_, _| 0.6).unwrap();
+        // Outside at settle; then it crosses: where it passes the view's vertical middle line it
+        // is near the horizontal middle, not along the bottom edge.
+        let (x0, _) = in_view(&track, settle, pan, tilt, half);
+        assert!(x0.abs() > 1.0, "{x0}");
+        let mut crossing = None;
+        for k in 0..2000 {
+            let t = settle + k as f64 * 0.01;
+            let (x, y) = in_view(&track, t, pan, tilt, half);
+            if x.signum() != x0.signum() {
+                crossing = Some(y);
+                break;
+            }
+        }
+        let y = crossing.expect("the object crosses the view");
+        assert!(y.abs() < 0.05, "crosses at {y} of the half height");
+    }
+
+    #[test]
+    fn zoom_to_fill_gives_the_view_the_object_fills_to_the_share() {
+        let (_, half_v) = view_half_angles(55.0, 1.0, 1024.0, 768.0);
+        for (height, fill) in [(15.0, 0.5), (3.0, 0.35), (8.0, 0.7)] {
+            let z = zoom_to_fill(height, fill, half_v);
+            let (_, hv) = view_half_angles(55.0, z, 1024.0, 768.0);
+            assert!((height / (2.0 * hv) - fill).abs() < 1e-9, "{height} {fill}: {z}");
+        }
+        assert!(zoom_to_fill(40.0, 0.5, half_v) < 1.0, "taller than the frame at 1x");
+        assert_eq!(zoom_to_fill(0.0, 0.5, half_v), f64::INFINITY);
+    }
+
+    #[test]
+    fn view_offset_agrees_with_the_pixel_projection() {
+        let pose = crate::driver::PtzPose::new(0.0, -30.0, 1.0);
+        let c = ground_of(0.0, -30.0).unwrap();
+        let q = ground_of(-10.0, -38.0).unwrap();
+        let (x, y) = view_offset(c, q).unwrap();
+        let f = 512.0 / (27.5f64).to_radians().tan();
+        // `ground_of` mirrors pan relative to the PTZ's pixel frame; only the magnitudes and the
+        // sign of the vertical offset are compared.
+        let (pan, tilt) = direction_of(q);
+        let px = crate::ptz::pipeline::pixel_of_direction(pose, pan, tilt, 1024.0, 768.0, 55.0).unwrap();
+        assert!(((px.x - 512.0).abs() - f * x.abs()).abs() < 1e-6, "{px:?} {x}");
+        assert!(((px.y - 384.0) + f * y).abs() < 1e-6, "{px:?} {y}");
     }
 
     #[test]
     fn entry_aim_iterates_a_distance_dependent_move_time() {
-        let track = GroundTrack { pos: [2.0, 1.0], vel: [0.0, -1.5], half_extent: 0.1 };
+        let track = GroundTrack { pos: [2.0, 1.0], vel: [0.0, -1.5], half_extent: 0.1, height_deg: 0.0 };
         let (p0, t0) = direction_of(track.pos);
         let mt = |p: f64, t: f64| 0.2 + angle_diff_deg(p, p0).abs().max((t - t0).abs()) / 60.0;
-        let (pan, tilt, settle) = entry_aim(&track, (10.0, 7.5), 0.0, mt).unwrap();
+        let (pan, tilt, settle) = entry_aim(&track, (10.0, 7.5), 0.0, true, mt).unwrap();
         assert!((settle - mt(pan, tilt)).abs() < 1e-3, "{pan} {settle}");
         let (ox, _) = offset(&track, settle, pan, tilt);
         assert!(ox > 10.0, "moving towards −pan, so the object stands beyond the +x edge: {ox}");
         // A still object is centred.
         let still = GroundTrack { vel: [0.0, 0.0], ..track };
-        let (pan, tilt, _) = entry_aim(&still, (10.0, 7.5), 0.5, mt).unwrap();
+        let (pan, tilt, _) = entry_aim(&still, (10.0, 7.5), 0.5, true, mt).unwrap();
         assert!((pan - p0).abs() < 1e-12 && (tilt - t0).abs() < 1e-12);
     }
 }

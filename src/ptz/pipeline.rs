@@ -51,7 +51,7 @@ use crate::mapping::lead::{DelayEstimator, LeadMode};
 use crate::mapping::lut::{Lookup, Lut};
 use crate::mapping::zoom::ZoomLaw;
 use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
-use crate::ptz::entry::{entry_aim, view_half_angles, GroundTrack};
+use crate::ptz::entry::{entry_aim, view_half_angles, zoom_to_fill, GroundTrack};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
 use serde::Serialize;
@@ -99,6 +99,27 @@ pub struct PtzLoopConfig {
     /// the view is at most `r` times wider than the job's zoom (see `holds_view`); objects that
     /// cross the view while the PTZ is idle are classified in passing too. `None`: every job aims.
     pub classify_hold_zoom_ratio: Option<f64>,
+    /// A classify view zooms in at most so far that the object's estimated angular height
+    /// ([`crate::ptz::entry::GroundTrack::height_deg`]) fills this share (0, 1] of the frame
+    /// height. The zoom law is fitted on cars by omni box *area*, and a pedestrian's small area
+    /// asked for 2–3x where, passing under the cameras, it stood taller than the frame (only 7
+    /// of 26 pedestrian jobs got a vote on their object). Seeds 201–204, 120 s
+    /// (`examples/hybrid_diag.rs`), objects with a PTZ vote / hybrid right: no cap 184 / 155,
+    /// 0.7: 186 / 157, 0.5: 190 / 160, 0.35: 194 / 164, 0.25: 197 / 168, 0.18: 200 / 170,
+    /// 0.12: 201 / 171 — the same as never zooming in (`classify_zoom_factor` 0.05): on this
+    /// site every classify view is best at 1x. The cap still lets a far object on a larger site
+    /// be zoomed until it is 12 % of the frame high (92 px, under the 120 px HOG window).
+    pub classify_fill: f64,
+    /// Centre the classify view on the object's predicted ground path
+    /// ([`crate::ptz::entry::entry_aim`]); `false`: the step ahead in pan/tilt only. Off by
+    /// default: it gave pedestrian jobs a vote more often (16 of 24 against 10 of 25 with the
+    /// 0.35 fill cap, seeds 201–204) but fewer objects right overall (161 against 164).
+    pub classify_aim_on_path: bool,
+    /// A view is kept for a classify job (`classify_hold_zoom_ratio`) only when the object's
+    /// predicted path crosses this middle share (0, 1] of it on both axes. 0.92 is about the
+    /// old fixed 32 px margin; the middle half (0.5), meant to keep big objects whole, kept
+    /// fewer views for passing objects: 176 objects with a vote against 190 (seeds 201–204).
+    pub classify_hold_middle: f64,
     /// Follow jobs zoom to this fraction of the zoom law: the law frames the object tightly, and a
     /// tight frame loses the target at the first prediction error of a slow camera.
     pub follow_zoom_factor: f64,
@@ -152,6 +173,9 @@ impl Default for PtzLoopConfig {
             classify_max_reaims: 0,
             classify_entry_margin_s: Some(0.2),
             classify_hold_zoom_ratio: Some(4.0),
+            classify_fill: 0.12,
+            classify_aim_on_path: false,
+            classify_hold_middle: 0.92,
             follow_zoom_factor: 0.5,
             follow_command_interval_s: 0.08,
             follow_velocity_smoothing: 0.3,
@@ -191,6 +215,12 @@ impl PtzLoopConfig {
         }
         if self.classify_entry_margin_s.is_some_and(|m| !(m.is_finite() && m >= 0.0)) {
             return bad("classify_entry_margin_s", "must be finite and ≥ 0");
+        }
+        if !(self.classify_fill > 0.0 && self.classify_fill <= 1.0) {
+            return bad("classify_fill", "must be in (0, 1]");
+        }
+        if !(self.classify_hold_middle > 0.0 && self.classify_hold_middle <= 1.0) {
+            return bad("classify_hold_middle", "must be in (0, 1]");
         }
         if self.max_votes == 0 || self.min_votes > self.max_votes {
             return bad("min_votes/max_votes", "need 1 ≤ max_votes and min_votes ≤ max_votes");
@@ -803,12 +833,21 @@ impl<'m> PtzPipeline<'m> {
             return false;
         }
         let Some(gt) = GroundTrack::of(self.lut, tr, self.cfg.fps) else { return false };
-        let m = self.cfg.edge_margin_px.max(1.0) * 8.0;
+        let (mx, my) = ((1.0 - self.cfg.classify_hold_middle) * w / 2.0, (1.0 - self.cfg.classify_hold_middle) * h / 2.0);
         let steps = (self.sched.config().classify_max_s / 0.1) as usize;
         (0..=steps).any(|k| {
             let (pan, tilt) = crate::ptz::entry::direction_of(gt.at(k as f64 * 0.1));
-            pixel_of_direction(pose, pan, tilt, w, h, self.cfg.hfov_1x_deg).is_some_and(|p| p.x > m && p.x < w - m && p.y > m && p.y < h - m)
+            pixel_of_direction(pose, pan, tilt, w, h, self.cfg.hfov_1x_deg).is_some_and(|p| p.x > mx && p.x < w - mx && p.y > my && p.y < h - my)
         })
+    }
+
+    /// The zoom of a classify view: the zoom law times `classify_zoom_factor`, capped where the
+    /// object's estimated height would fill more than `classify_fill` of the frame; at least 1.
+    fn classify_zoom(&self, tr: &OmniTrack, (w, h): (f64, f64)) -> f64 {
+        let law = self.zoom_law.zoom(tr.bbox.area()) * self.cfg.classify_zoom_factor;
+        let height = GroundTrack::of(self.lut, tr, self.cfg.fps).map_or(0.0, |g| g.height_deg);
+        let (_, half_v_1x) = view_half_angles(self.cfg.hfov_1x_deg, 1.0, w, h);
+        law.min(zoom_to_fill(height, self.cfg.classify_fill, half_v_1x)).max(1.0)
     }
 
     /// The classify pose that lets the object enter the settled view ([`crate::ptz::entry`]).
@@ -817,7 +856,7 @@ impl<'m> PtzPipeline<'m> {
         let from = self.pose.unwrap_or(self.cfg.home);
         let zoom_s = if (zoom - from.zoom).abs() > 0.05 { 0.1 } else { 0.0 };
         let half = view_half_angles(self.cfg.hfov_1x_deg, zoom, w, h);
-        let (pan, tilt, _) = entry_aim(&at, half, margin_s, |p, t| {
+        let (pan, tilt, _) = entry_aim(&at, half, margin_s, self.cfg.classify_aim_on_path, |p, t| {
             self.delay.predict_s(angle_diff_deg(p, from.pan_deg).abs().max((t - from.tilt_deg).abs())) + zoom_s
         })?;
         Some(PtzPose::new(pan, tilt, zoom.clamp(1.0, self.cfg.zoom_max)))
@@ -872,7 +911,7 @@ impl<'m> PtzPipeline<'m> {
                     }
                     self.reaims += 1;
                 }
-                let zoom = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.classify_zoom_factor).max(1.0);
+                let zoom = self.classify_zoom(tr, (w, h));
                 if self.aimed_for != Some(job) && self.holds_view(tr, zoom, (w, h)) {
                     self.aimed_for = Some(job);
                     self.checked_view = true;

@@ -373,23 +373,10 @@ pub(crate) mod tests {
     use super::*;
     use crate::geom::{Point2, Rect};
     use crate::omni::pipeline::OmniTrack;
-    use crate::track::tracker::TrackState;
 
     /// A confirmed track in the region at omni (5, 5), moving +x (also used by the PTZ loop's tests).
     pub(crate) fn track(id: u64) -> OmniTrack {
-        OmniTrack {
-            id,
-            state: TrackState::Confirmed,
-            bbox: Rect::new(0.0, 0.0, 10.0, 10.0),
-            centroid: Point2::new(5.0, 5.0),
-            velocity: Point2::new(1.0, 0.0),
-            theta_deg: 0.0,
-            in_region: true,
-            frame_class: None,
-            class: None,
-            votes: [0; 4],
-            blob: None,
-        }
+        OmniTrack::at_box(id, Rect::new(0.0, 0.0, 10.0, 10.0), Point2::new(1.0, 0.0))
     }
 
     fn entered(id: u64) -> OmniEvent {
