@@ -6,7 +6,8 @@
 //! Steering (DESIGN §3):
 //! - **classify**: aim once at where the object will be when the camera has settled *and* MOG2 has
 //!   warmed up (the lead, delay-aware by default, with `extra_s` = warm-up + a little), zoomed out
-//!   from the zoom law by `classify_zoom_factor` so the object crosses the view over many frames;
+//!   from the zoom law by `classify_zoom_factor` so the object crosses the view over many frames
+//!   (and capped by the object's estimated height, `classify_fill`: 1x on the simulated site);
 //!   then HOLD still (never re-commanded) and classify every still frame's largest blob. The job
 //!   ends when the object has crossed (enough votes and the blob gone), at `max_votes`, or when
 //!   the scheduler ends it.
