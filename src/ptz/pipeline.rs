@@ -114,12 +114,15 @@ pub struct PtzLoopConfig {
     /// Centre the classify view on the object's predicted ground path
     /// ([`crate::ptz::entry::entry_aim`]); `false`: the step ahead in pan/tilt only. Off by
     /// default: it gave pedestrian jobs a vote more often (16 of 24 against 10 of 25 with the
-    /// 0.35 fill cap, seeds 201–204) but fewer objects right overall (161 against 164).
+    /// 0.35 fill cap, seeds 201–204) but fewer objects right overall (161 against 164); with
+    /// the default cap (all views at 1x): 205 objects with a vote against 201, 170 right
+    /// against 171.
     pub classify_aim_on_path: bool,
     /// A view is kept for a classify job (`classify_hold_zoom_ratio`) only when the object's
     /// predicted path crosses this middle share (0, 1] of it on both axes. 0.92 is about the
     /// old fixed 32 px margin; the middle half (0.5), meant to keep big objects whole, kept
-    /// fewer views for passing objects: 176 objects with a vote against 190 (seeds 201–204).
+    /// fewer views for passing objects: 176 objects with a vote against 190 (seeds 201–204);
+    /// 0.8 with the default cap: 198 / 167 right against 201 / 171.
     pub classify_hold_middle: f64,
     /// Follow jobs zoom to this fraction of the zoom law: the law frames the object tightly, and a
     /// tight frame loses the target at the first prediction error of a slow camera.
