@@ -78,16 +78,14 @@ impl GroundTrack {
         } else {
             0.0
         };
-        let tilts = [(0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (0.0, 0.5), (1.0, 0.5), (0.0, 1.0), (0.5, 1.0), (1.0, 1.0)].map(|(fx, fy)| match lut.lookup(Point2::new(b.x + fx * b.w, b.y + fy * b.h)) {
-            Lookup::Reachable { tilt_deg, .. } => Some(tilt_deg),
-            Lookup::Unreachable => None,
-        });
-        let height_deg = if tilts.iter().all(Option::is_some) {
-            let t = tilts.map(|t| t.unwrap_or(0.0));
-            t.iter().copied().fold(f64::MIN, f64::max) - t.iter().copied().fold(f64::MAX, f64::min)
-        } else {
-            0.0
-        };
+        let tilts: Option<Vec<f64>> = [(0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (0.0, 0.5), (1.0, 0.5), (0.0, 1.0), (0.5, 1.0), (1.0, 1.0)]
+            .iter()
+            .map(|&(fx, fy)| match lut.lookup(Point2::new(b.x + fx * b.w, b.y + fy * b.h)) {
+                Lookup::Reachable { tilt_deg, .. } => Some(tilt_deg),
+                Lookup::Unreachable => None,
+            })
+            .collect();
+        let height_deg = tilts.map_or(0.0, |t| t.iter().copied().fold(f64::MIN, f64::max) - t.iter().copied().fold(f64::MAX, f64::min));
         Some(Self { pos: q0, vel, half_extent, height_deg })
     }
 
