@@ -20,6 +20,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "classify_unseen_frames" => c.classify_unseen_frames = v.parse()?,
         "min_votes" => c.min_votes = v.parse()?,
         "max_votes" => c.max_votes = v.parse()?,
+        "assoc_margin" => c.assoc_margin = f()?,
         "blob_gone_frames" => c.blob_gone_frames = v.parse()?,
         "classify_zoom_factor" => c.classify_zoom_factor = f()?,
         "classify_hold_zoom_ratio" => c.classify_hold_zoom_ratio = if v == "none" { None } else { Some(f()?) },
@@ -30,10 +31,12 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "classify_max_s" => c.scheduler.classify_max_s = f()?,
         "classify_max_wait_s" => c.scheduler.classify_max_wait_s = f()?,
         "classify_max_queue" => c.scheduler.classify_max_queue = v.parse()?,
+        "classify_enabled" => c.scheduler.classify_enabled = v.parse()?,
         "follow_early_votes" => c.scheduler.follow_early_votes = v.parse()?,
         "target_class" => p.target_class = Some(v.parse()?),
         "lead" => p.lead = hybridcam::lockstep::hybrid_eval::lead_by_name(v)?,
         "warmup_frames" => p.foreground.warmup_frames = v.parse()?,
+        "shadow_threshold" => p.foreground.shadow_threshold = f()?,
         other => return Err(format!("unknown loop setting {other}").into()),
     }
     Ok(())

@@ -61,4 +61,8 @@ fn scenario_and_lut_errors_name_the_key_and_the_file() {
     let default_lut = Path::new(env!("CARGO_MANIFEST_DIR")).join("lut/default.json");
     assert!(default_lut.exists(), "the shipped LUT is part of the repository");
     fails_with(&hybridcam(&["lut", "check", "--lut", lut.to_str().unwrap(), "--json"]), &["bad_lut.json", "version 9"]);
+    // A negative zoom factor for the PTZ training crops is refused before anything runs.
+    let crops = dir.path().join("crops");
+    fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--zoom-factor=-1", "--out", crops.to_str().unwrap()]), &["--zoom-factor", "≥ 0"]);
+    assert!(!crops.exists(), "nothing is written for a refused command");
 }

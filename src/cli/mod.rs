@@ -98,6 +98,10 @@ pub enum Command {
         /// LUT file whose zoom law sets the zoom (default: the paper's law).
         #[arg(long)]
         lut: Option<PathBuf>,
+        /// Zoom of each view as a fraction of the zoom law (at least 1x); the live classify
+        /// views are at 1x on the simulated site (`classify_fill`), so 0 gives crops like theirs.
+        #[arg(long, default_value_t = 0.35)]
+        zoom_factor: f64,
         #[arg(long)]
         out: PathBuf,
     },
@@ -155,7 +159,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Lut(c) => lut::run(c),
         Command::Serve(a) => serve::run(a),
         Command::Calib(c) => ptz_side::calib(c),
-        Command::DatasetPtz { scenario, seconds, lut, out } => ptz_side::dataset_ptz(&scenario, seconds, lut.as_deref(), &out),
+        Command::DatasetPtz { scenario, seconds, lut, zoom_factor, out } => ptz_side::dataset_ptz(&scenario, seconds, lut.as_deref(), zoom_factor, &out),
         Command::Ptz(a) => ptz_camera::run(a),
     }
 }

@@ -253,6 +253,8 @@ pub fn evaluate_hybrid(
         hfov_1x_deg: s.ptz.hfov_deg,
         zoom_max: s.ptz.zoom_max,
         home: sim.ptz_home(),
+        // Every track's votes are scored at the end.
+        vote_retention: None,
         ..params.ptz
     };
     cfg.scheduler.target_class = params.target_class;

@@ -53,11 +53,19 @@ pub struct ForegroundParams {
     /// background within a few frames (blob fragments); a fixed rate of 1/history keeps the
     /// restart frame's background and still follows slow light changes.
     pub learning_rate: f64,
+    /// MOG2's shadow threshold τ (0, 1]: a pixel darker than the background by a factor in
+    /// [τ, 1] with the same chromaticity is marked shadow and dropped. OpenCV's 0.5 also drops
+    /// much of a black, grey or silver vehicle seen against grey asphalt, and its dark windows
+    /// (van blobs of H/W 0.23–0.26 against 0.41–0.47 true on seed 204). It stays at 0.5: on the
+    /// simulated site (seeds 201–204, 120 s) 0.7 gave 196 objects with a PTZ vote and 169 right,
+    /// 0.85 191 and 167, against 201 and 171 — the vehicle keeps more of its blob, but its
+    /// ground shadow joins it. A site with darker shadows or vehicles may want it higher.
+    pub shadow_threshold: f64,
 }
 
 impl Default for ForegroundParams {
     fn default() -> Self {
-        Self { history: 200, var_threshold: 16.0, warmup_frames: 5, min_area_px: 600.0, downscale: 4, learning_rate: 1.0 / 200.0 }
+        Self { history: 200, var_threshold: 16.0, warmup_frames: 5, min_area_px: 600.0, downscale: 4, learning_rate: 1.0 / 200.0, shadow_threshold: 0.5 }
     }
 }
 
@@ -75,6 +83,9 @@ impl ForegroundParams {
         }
         if !(self.learning_rate.is_finite() && self.learning_rate <= 1.0) {
             return bad("learning_rate", "must be ≤ 1 (negative: automatic)");
+        }
+        if !(self.shadow_threshold.is_finite() && self.shadow_threshold > 0.0 && self.shadow_threshold <= 1.0) {
+            return bad("shadow_threshold", "must be in (0, 1]");
         }
         if !(self.min_area_px.is_finite() && self.min_area_px >= 0.0) {
             return bad("min_area_px", "must be ≥ 0");
@@ -126,7 +137,7 @@ impl PtzForeground {
         let kernel = imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(3, 3), Point::new(-1, -1))?;
         Ok(Self {
             params,
-            mog: video::create_background_subtractor_mog2(params.history, params.var_threshold, true)?,
+            mog: Self::mog2(&params)?,
             needs_restart: true,
             still_frames: 0,
             frames: 0,
@@ -139,6 +150,12 @@ impl PtzForeground {
             centroids: Mat::default(),
             blobs: Vec::new(),
         })
+    }
+
+    fn mog2(p: &ForegroundParams) -> Result<Ptr<BackgroundSubtractorMOG2>, ForegroundError> {
+        let mut mog = video::create_background_subtractor_mog2(p.history, p.var_threshold, true)?;
+        mog.set_shadow_threshold(p.shadow_threshold)?;
+        Ok(mog)
     }
 
     pub fn params(&self) -> &ForegroundParams {
@@ -180,7 +197,7 @@ impl PtzForeground {
         if self.needs_restart {
             self.needs_restart = false;
             self.still_frames = 0;
-            self.mog = video::create_background_subtractor_mog2(self.params.history, self.params.var_threshold, true)?;
+            self.mog = Self::mog2(&self.params)?;
             BackgroundSubtractorTrait::apply(&mut self.mog, &small, &mut self.mask, -1.0)?;
             return Ok(ForegroundResult::WarmingUp { remaining: self.params.warmup_frames });
         }
@@ -302,6 +319,38 @@ mod tests {
         let auto = blob_after_standing(-1.0);
         assert!(auto < 0.5 * fixed, "{auto} vs {fixed}");
         assert!(PtzForeground::new(ForegroundParams { learning_rate: 2.0, ..Default::default() }).is_err());
+    }
+
+    /// Area of the blob of a grey object 0.6 times as bright as its grey background, which MOG2
+    /// calls a shadow when the threshold is below 0.6.
+    fn dark_object_blob(shadow_threshold: f64) -> f64 {
+        let flat = |obj: bool| {
+            let mut img = BgrImage::new(128, 96);
+            for y in 0..96 {
+                for x in 0..128 {
+                    let v = if obj && (40..80).contains(&x) && (20..70).contains(&y) { 90 } else { 150 };
+                    img.set(x, y, [v, v, v]);
+                }
+            }
+            img
+        };
+        let mut fg = PtzForeground::new(ForegroundParams { downscale: 2, warmup_frames: 2, min_area_px: 100.0, shadow_threshold, ..Default::default() }).unwrap();
+        for _ in 0..6 {
+            fg.feed(&flat(false), false).unwrap();
+        }
+        match fg.feed(&flat(true), false).unwrap() {
+            ForegroundResult::Ready { blob } => blob.map_or(0.0, |b| b.area_px),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn the_shadow_threshold_decides_whether_a_dark_object_is_a_shadow() {
+        assert_eq!(dark_object_blob(0.5), 0.0, "OpenCV's 0.5 takes a 0.6x darker object for a shadow");
+        assert!(dark_object_blob(0.7) > 0.9 * 2000.0, "{}", dark_object_blob(0.7));
+        for bad in [0.0, 1.2, f64::NAN] {
+            assert!(PtzForeground::new(ForegroundParams { shadow_threshold: bad, ..Default::default() }).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -155,6 +155,10 @@ pub struct PtzLoopConfig {
     /// Blobs closer than this to the frame edge (px) are not classified: the object is cut off,
     /// so neither its H/W nor its HOG describes its class.
     pub edge_margin_px: f64,
+    /// Most tracks whose votes, omni class and decision the loop keeps (oldest ids go first),
+    /// so a service running for months holds a bounded map; `None`: all (the lockstep
+    /// evaluation scores every track's votes at the end).
+    pub vote_retention: Option<usize>,
     /// The PTZ's horizontal field of view at 1x (deadband, zoom clamp) and zoom range.
     pub hfov_1x_deg: f64,
     pub zoom_max: f64,
@@ -190,6 +194,7 @@ impl Default for PtzLoopConfig {
             max_votes: 20,
             assoc_margin: 0.5,
             edge_margin_px: 4.0,
+            vote_retention: Some(4096),
             hfov_1x_deg: 55.0,
             zoom_max: 24.0,
             home: PtzPose { pan_deg: 0.0, tilt_deg: -19.0, zoom: 1.0 },
@@ -225,6 +230,9 @@ impl PtzLoopConfig {
         }
         if !(self.classify_hold_middle > 0.0 && self.classify_hold_middle <= 1.0) {
             return bad("classify_hold_middle", "must be in (0, 1]");
+        }
+        if self.vote_retention == Some(0) {
+            return bad("vote_retention", "must keep at least one track");
         }
         if self.max_votes == 0 || self.min_votes > self.max_votes {
             return bad("min_votes/max_votes", "need 1 ≤ max_votes and min_votes ≤ max_votes");
@@ -593,6 +601,17 @@ impl<'m> PtzPipeline<'m> {
             let live: BTreeSet<u64> = omni.tracks.iter().map(|t| t.id).collect();
             self.entered.retain(|id| live.contains(id));
             self.last_seen.retain(|id, _| live.contains(id));
+        }
+        if let Some(cap) = self.cfg.vote_retention {
+            while self.votes.len() > cap {
+                self.votes.pop_first();
+            }
+            while self.omni_class.len() > cap {
+                self.omni_class.pop_first();
+            }
+            while self.decided.len() > cap {
+                self.decided.pop_first();
+            }
         }
         let before = self.job_seen;
         let ev = self.sched.on_omni(t_s, omni);
@@ -1174,6 +1193,37 @@ mod follow_tests {
             response_latency_s: ptz.delay_model().response_latency_s(),
             responses: ptz.delay_model().responses_seen(),
         }
+    }
+
+    #[test]
+    fn a_long_run_keeps_the_votes_of_the_newest_tracks_only() {
+        let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
+        let lut = linear_lut();
+        let home = PtzPose::new(0.0, -30.0, 1.0);
+        let clock = SimClock::new(0.0);
+        let mut driver = SimPtzDriver::builder(clock.clone()).home(home).build().unwrap();
+        let frame = BgrImage::new(64, 48);
+        let run = |retention: Option<usize>, driver: &mut SimPtzDriver| {
+            let cfg = PtzLoopConfig { home, vote_retention: retention, ..Default::default() };
+            let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+            // 50 objects classified by the omni loop, one a frame, each with a PTZ vote.
+            for k in 0..50u64 {
+                let id = k + 1;
+                ptz.votes.insert(id, PtzVotes { frames: 1, ..Default::default() });
+                let class = Some(ObjectClass::Car);
+                let omni = OmniFrame { frame: k, tracks: Vec::new(), events: vec![OmniEvent::Classified { track_id: id, frame: k, class, votes: [0, 9, 0, 0] }] };
+                clock.set(k as f64 / 25.0);
+                let status = driver.status();
+                ptz.process(k as f64 / 25.0, &omni, &frame, status, driver).unwrap();
+            }
+            ptz
+        };
+        let kept = run(Some(8), &mut driver);
+        assert_eq!(kept.votes().keys().copied().collect::<Vec<_>>(), (43..=50).collect::<Vec<u64>>());
+        assert_eq!((kept.omni_class.len(), kept.decided.len()), (8, 8));
+        let all = run(None, &mut driver);
+        assert_eq!((all.votes().len(), all.omni_class.len()), (50, 50));
+        assert!(PtzLoopConfig { vote_retention: Some(0), ..Default::default() }.validate().is_err());
     }
 
     #[test]
