@@ -151,6 +151,10 @@ pub struct PtzLoopConfig {
     pub max_votes: u32,
     /// A blob belongs to a track when the track's position, mapped into the PTZ frame (LUT +
     /// pinhole model), lies in the blob's box grown by this fraction of its width and height.
+    /// A wide margin lets a track claim the blob of a neighbour when its own object has none
+    /// (13 of 30 wrong hybrid answers had most votes from other objects' blobs or none). Seeds
+    /// 201–204, 120 s, objects with a PTZ vote / hybrid right / system right: 0.5: 201 / 171 /
+    /// 210, 0.2: 200 / 173 / 213, 0: 195 / 169 / 214.
     pub assoc_margin: f64,
     /// Blobs closer than this to the frame edge (px) are not classified: the object is cut off,
     /// so neither its H/W nor its HOG describes its class.
@@ -192,7 +196,7 @@ impl Default for PtzLoopConfig {
             min_votes: 5,
             blob_gone_frames: 3,
             max_votes: 20,
-            assoc_margin: 0.5,
+            assoc_margin: 0.2,
             edge_margin_px: 4.0,
             vote_retention: Some(4096),
             hfov_1x_deg: 55.0,
