@@ -607,15 +607,9 @@ impl<'m> PtzPipeline<'m> {
             self.last_seen.retain(|id, _| live.contains(id));
         }
         if let Some(cap) = self.cfg.vote_retention {
-            while self.votes.len() > cap {
-                self.votes.pop_first();
-            }
-            while self.omni_class.len() > cap {
-                self.omni_class.pop_first();
-            }
-            while self.decided.len() > cap {
-                self.decided.pop_first();
-            }
+            keep_newest(&mut self.votes, cap);
+            keep_newest(&mut self.omni_class, cap);
+            keep_newest(&mut self.decided, cap);
         }
         let before = self.job_seen;
         let ev = self.sched.on_omni(t_s, omni);
@@ -962,6 +956,13 @@ impl<'m> PtzPipeline<'m> {
             (Job::Follow { .. }, Some(tr)) => self.steer_follow(t_s, job, tr, driver),
             _ => {}
         }
+    }
+}
+
+/// Drops the oldest tracks (smallest ids: ids grow) of `map` beyond `cap`.
+fn keep_newest<V>(map: &mut BTreeMap<u64, V>, cap: usize) {
+    while map.len() > cap {
+        map.pop_first();
     }
 }
 
