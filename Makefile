@@ -8,6 +8,9 @@ HYBRIDCAM = $(CARGO) run --release --quiet --bin hybridcam --
 TRAIN_SEEDS ?= 1,2,3,4,5,6
 TEST_SEEDS ?= 101,102,103,104,105,106
 DATA_SECONDS ?= 300
+# Background model the kNN training blobs come from (site, site-colour, exact).
+ABL ?= site
+KNN_OUT ?= training/models/knn.json
 deps:
 	@scripts/install-deps.sh
 
@@ -43,6 +46,6 @@ eval-ptz: deps
 # Rebuilds the shipped omni kNN model from simulated traffic: training samples from TRAIN_SEEDS,
 # held-out samples from TEST_SEEDS (used to pick the H/W mode and report test accuracy).
 model: deps
-	$(HYBRIDCAM) dataset --seeds $(TRAIN_SEEDS) --seconds $(DATA_SECONDS) --out out/data/train
-	$(HYBRIDCAM) dataset --seeds $(TEST_SEEDS) --seconds $(DATA_SECONDS) --out out/data/test
-	$(HYBRIDCAM) train knn --data out/data/train --test out/data/test --hw auto --out training/models/knn.json
+	$(HYBRIDCAM) dataset --seeds $(TRAIN_SEEDS) --seconds $(DATA_SECONDS) --abl $(ABL) --out out/data/train
+	$(HYBRIDCAM) dataset --seeds $(TEST_SEEDS) --seconds $(DATA_SECONDS) --abl $(ABL) --out out/data/test
+	$(HYBRIDCAM) train knn --data out/data/train --test out/data/test --hw auto --out $(KNN_OUT)

@@ -9,7 +9,8 @@
 //! - per ID switch, what the object's blob looked like around that frame.
 //!
 //! `cargo run --release --example track_diag -- SECONDS SEED [--verbose] [KEY=VALUE…]`, the
-//! key-values being tracker configuration fields in TOML (`share_blobs=false`, `max_misses=8`).
+//! key-values being tracker configuration fields in TOML (`share_blobs=false`, `max_misses=8`)
+//! or `abl.threshold=20` / `abl.colour=false` for the background model.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -82,7 +83,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let scenario = Scenario::load(&Scenario::default_path(), Some(seed), &[])?;
     let mut sim = Simulator::new(scenario)?;
     let mut cfg = omni_config_for(&sim);
-    let overrides: Vec<&str> = args[3..].iter().filter(|a| a.contains('=')).map(|a| a.as_str()).collect();
+    // `abl.threshold=…`, `abl.colour=…` set the background model; the rest the tracker.
+    for a in args[3..].iter().filter_map(|a| a.strip_prefix("abl.")) {
+        match a.split_once('=') {
+            Some(("threshold", v)) => cfg.abl.threshold = v.parse()?,
+            Some(("colour", v)) => cfg.abl.colour = v.parse()?,
+            _ => return Err(format!("unknown ABL override {a:?}").into()),
+        }
+    }
+    let overrides: Vec<&str> = args[3..].iter().filter(|a| a.contains('=') && !a.starts_with("abl.")).map(|a| a.as_str()).collect();
     cfg.tracker = toml::from_str(&overrides.join("\n"))?;
     let min_pixels = cfg.cleanup.min_area * 3 / 2;
     let mut pipeline = OmniPipeline::new(cfg, &model)?;

@@ -188,6 +188,7 @@ impl App {
         omni_cfg.center = o.center.unwrap_or(omni_cfg.center);
         omni_cfg.road_normal_deg = o.road_normal_deg.unwrap_or(omni_cfg.road_normal_deg);
         omni_cfg.region_half_deg = o.region_half_deg.unwrap_or(omni_cfg.region_half_deg);
+        omni_cfg.abl.colour = o.colour;
         // Fail now, not on the thread, if the model or config is unusable.
         OmniPipeline::new(omni_cfg, &site.model)?;
         let scheduler = Scheduler::new(cfg.ptz.scheduler)?;

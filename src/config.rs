@@ -33,6 +33,8 @@
 //! loop = true                  # files: start again at the end
 //! stall_timeout_s = 5.0        # cameras: no frame this long = down, reconnect
 //! resize = "fit"               # frames of another size: "fit" (letterbox), "stretch", "reject"
+//! colour = false               # background subtraction in colour (better masks, ~3.5x its time;
+//!                              # needs a kNN model trained with `make model ABL=site-colour`)
 //! [omni.reconnect]
 //! initial_s = 0.5              # backoff: first wait, doubled (factor) up to max_s
 //! max_s = 30.0
@@ -183,6 +185,8 @@ pub struct RawOmni {
     pub road_normal_deg: Option<f64>,
     /// The classification region is |θ| ≤ this (degrees).
     pub region_half_deg: Option<f64>,
+    /// Background subtraction on colour frames (`AblParams::site_colour`).
+    pub colour: Option<bool>,
 }
 
 /// `[omni.reconnect]`.
@@ -352,6 +356,8 @@ pub struct OmniSiteConfig {
     pub center: Option<Point2>,
     pub road_normal_deg: Option<f64>,
     pub region_half_deg: Option<f64>,
+    /// Background subtraction on colour frames (default: grey).
+    pub colour: bool,
 }
 
 /// MJPEG stream settings.
@@ -569,6 +575,7 @@ fn omni(o: RawOmni) -> Result<OmniSiteConfig, ConfigError> {
         center,
         road_normal_deg: o.road_normal_deg,
         region_half_deg: o.region_half_deg,
+        colour: o.colour.unwrap_or(false),
     })
 }
 
@@ -650,6 +657,10 @@ mod tests {
         let c = parse("[omni]\nsource = \"rtsp://cam/s\"\nwidth = 640\nheight = 480\nregion_half_deg = 45").unwrap();
         assert_eq!(c.omni.size, Some((640, 480)));
         assert_eq!(c.omni.region_half_deg, Some(45.0));
+        assert!(!c.omni.colour, "grey unless asked");
+        assert!(parse("[omni]\ncolour = true").unwrap().omni.colour);
+        let e = parse("[omni]\ncolour = \"yes\"").unwrap_err().to_string();
+        assert!(e.contains("colour"), "{e}");
         for (text, key) in [
             ("[omni]\nsource = \"ftp://x\"", "omni.source"),
             ("[omni]\nstall_timeout_s = 0", "omni.stall_timeout_s"),

@@ -396,9 +396,9 @@ fn wrong_frame_size_or_type_is_an_error_naming_the_frame() {
 // ---------------------------------------------------------------- CDnet highway, ABL modes
 
 #[test]
-fn site_abl_beats_exact_on_cdnet_highway() {
+fn site_abl_beats_exact_and_colour_beats_grey_on_cdnet_highway() {
     let Some(dir) = real("bgs/highway") else {
-        println!("SKIP site_abl_beats_exact_on_cdnet_highway: ../shared/data/real absent");
+        println!("SKIP site_abl_beats_exact_and_colour_beats_grey_on_cdnet_highway: ../shared/data/real absent");
         return;
     };
     let seq = CdnetSequence::load(&dir).unwrap();
@@ -406,10 +406,13 @@ fn site_abl_beats_exact_on_cdnet_highway() {
     let c = CleanupParams::default();
     let exact = seq.score(&AblParams::exact(), &c).unwrap();
     let site = seq.score(&AblParams::site(), &c).unwrap();
-    println!("highway exact: {exact:?}\nhighway site:  {site:?}");
+    let colour = seq.score(&AblParams::site_colour(), &c).unwrap();
+    println!("highway exact: {exact:?}\nhighway site:  {site:?}\nhighway site, colour: {colour:?}");
     assert!(exact.frames_scored > 1200);
     assert!(exact.raw_f > 0.5, "exact mode must detect the cars: {exact:?}");
     assert!(site.cleaned_f > exact.cleaned_f + 0.02, "site {site:?} vs exact {exact:?}");
+    // Colour recovers the parts of cars that match the road's grey (measured 0.949 vs 0.923).
+    assert!(colour.cleaned_f > site.cleaned_f + 0.01, "site on colour frames {colour:?} vs grey {site:?}");
 }
 
 /// The measurement behind `AblParams::site()` (run: `cargo test --release --test tests
@@ -423,7 +426,8 @@ fn abl_site_study() {
     };
     let seq = CdnetSequence::load(&dir).unwrap();
     let c = CleanupParams::default();
-    let mut variants: Vec<(String, AblParams)> = vec![("exact (bgslibrary)".into(), AblParams::exact())];
+    let mut variants: Vec<(String, AblParams)> =
+        vec![("exact (bgslibrary)".into(), AblParams::exact()), ("site on colour frames".into(), AblParams::site_colour())];
     for &alpha in &[0.05, 0.02, 0.01, 0.005] {
         for &afg in &[alpha, 0.1 * alpha, 0.0] {
             for &(go, nk) in &[(false, 0.0), (true, 0.0), (true, 5.0)] {

@@ -54,6 +54,10 @@ pub enum Command {
         /// Keep every n-th frame of an object.
         #[arg(long, default_value_t = 2)]
         stride: u64,
+        /// Background model whose blobs are sampled: `site` (default), `site-colour` or `exact`;
+        /// a kNN model runs well only with the background model it was trained on.
+        #[arg(long, value_enum, default_value = "site")]
+        abl: omni::AblChoice,
         #[arg(long)]
         out: PathBuf,
     },
@@ -148,7 +152,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Detect { video, omni, mot_out, raw_masks_out, masks_out } => {
             omni::detect(&video, &omni, mot_out.as_deref(), raw_masks_out.as_deref(), masks_out.as_deref())
         }
-        Command::Dataset { scenario, seeds, seconds, stride, out } => omni::dataset(&scenario, seconds, &seeds, &out, stride),
+        Command::Dataset { scenario, seeds, seconds, stride, abl, out } => omni::dataset(&scenario, seconds, &seeds, &out, stride, abl),
         Command::Train(c) => omni::train(c),
         Command::Eval { scenario, omni, seconds, json, hybrid } => omni::eval(&scenario, &omni, seconds, json, &hybrid),
         Command::Bench(BenchCommand::Omni { frames, omni, video, json }) => omni::bench_omni(frames, &omni, video.as_deref(), json),

@@ -15,7 +15,7 @@ use hybridcam::lockstep::hybrid_eval::{evaluate_hybrid, HybridEvalParams, Hybrid
 use hybridcam::lockstep::omni_eval::{evaluate_omni, OmniEvalParams, OmniEvalReport};
 use hybridcam::lockstep::report::{write_report, EvalReportPage, LeadRun, MatrixSection};
 use hybridcam::mapping::lut::Lut;
-use hybridcam::omni::abl::{AblMode, AblParams};
+use hybridcam::omni::abl::AblParams;
 use hybridcam::omni::bench::{run as bench_run, BenchOptions};
 use hybridcam::omni::bgs_eval::score_cdnet;
 use hybridcam::omni::blobs::CleanupParams;
@@ -39,15 +39,44 @@ fn default_model_path() -> PathBuf {
     }
 }
 
-/// `--model FILE` and `--abl exact|site`, shared by the commands that run the omni loop.
+/// The background model a command runs (`--abl`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AblChoice {
+    /// bgslibrary-identical ABL (grey, 8-bit background): the paper's reference.
+    Exact,
+    /// The site model on grey frames (the default; the paper's input).
+    Site,
+    /// The site model on colour frames (better masks, ~3.5x the ABL time).
+    SiteColour,
+}
+
+impl AblChoice {
+    pub fn params(self) -> AblParams {
+        match self {
+            AblChoice::Exact => AblParams::exact(),
+            AblChoice::Site => AblParams::site(),
+            AblChoice::SiteColour => AblParams::site_colour(),
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            AblChoice::Exact => "exact",
+            AblChoice::Site => "site",
+            AblChoice::SiteColour => "site-colour",
+        }
+    }
+}
+
+/// `--model FILE` and `--abl exact|site|site-colour`, shared by the commands that run the omni loop.
 #[derive(Debug, Clone, Args)]
 pub struct OmniArgs {
     /// kNN model file (default: training/models/knn.json).
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Background model: `site` (default) or `exact` (bgslibrary-identical ABL).
-    #[arg(long, default_value = "site")]
-    pub abl: AblMode,
+    /// Background model: `site` (default), `site-colour` or `exact` (bgslibrary-identical ABL).
+    #[arg(long, value_enum, default_value = "site")]
+    pub abl: AblChoice,
 }
 
 impl OmniArgs {
@@ -89,8 +118,9 @@ pub enum ScoreCommand {
         /// The CDnet sequence directory.
         #[arg(long)]
         dataset: PathBuf,
-        #[arg(long, default_value = "site")]
-        abl: AblMode,
+        /// Background model: `site` (default), `site-colour` or `exact`.
+        #[arg(long, value_enum, default_value = "site")]
+        abl: AblChoice,
     },
     /// F-measure of mask files (`detect --raw-masks-out/--masks-out`) against a CDnet sequence.
     Masks {
@@ -118,7 +148,7 @@ pub fn detect(video: &str, omni: &OmniArgs, mot_out: Option<&Path>, raw_masks: O
         anyhow::bail!("{video}: no frames");
     }
     let mut cfg = OmniConfig::for_size(frame.width, frame.height);
-    cfg.abl = AblParams::for_mode(omni.abl);
+    cfg.abl = omni.abl.params();
     let mut pipeline = OmniPipeline::new(cfg, &model)?;
     for dir in [raw_masks, masks].into_iter().flatten() {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -172,7 +202,7 @@ pub fn detect(video: &str, omni: &OmniArgs, mot_out: Option<&Path>, raw_masks: O
     }))
 }
 
-pub fn dataset(scenario: &ScenarioArgs, seconds: f64, seeds: &[u64], out: &Path, stride: u64) -> anyhow::Result<()> {
+pub fn dataset(scenario: &ScenarioArgs, seconds: f64, seeds: &[u64], out: &Path, stride: u64, abl: AblChoice) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let seeds: Vec<Option<u64>> = if seeds.is_empty() { vec![scenario.seed] } else { seeds.iter().copied().map(Some).collect() };
     let mut summaries = Vec::new();
@@ -181,7 +211,7 @@ pub fn dataset(scenario: &ScenarioArgs, seconds: f64, seeds: &[u64], out: &Path,
         let sc = args.load()?;
         let seed = sc.seed;
         let bar = progress_bar(0, &format!("seed {seed}"));
-        let params = ExtractParams { frame_stride: stride, ..Default::default() };
+        let params = ExtractParams { frame_stride: stride, abl: Some(abl.params()), ..Default::default() };
         let (samples, summary) = extract_omni_samples(sc, seconds, None, &params, |i, n| {
             bar.set_length(n);
             bar.set_position(i);
@@ -339,7 +369,7 @@ pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bo
     let seed = sc.seed;
     let bar = progress_bar(0, "eval");
     // The site calibration is applied by the lockstep run; only the ABL mode can change here.
-    let abl = (omni.abl != AblMode::Site).then(|| AblParams::for_mode(omni.abl));
+    let abl = (omni.abl != AblChoice::Site).then(|| omni.abl.params());
     let params = OmniEvalParams { seconds, abl, ..Default::default() };
     let tick = |i, n| {
         bar.set_length(n);
@@ -433,7 +463,7 @@ pub fn bench_omni(frames: usize, omni: &OmniArgs, video: Option<&str>, json_out:
         Some(_) => Some(omni.load_model()?),
         None => KnnModel::load(&default_model_path()).ok(),
     };
-    let r = bench_run(&BenchOptions { frames, abl: AblParams::for_mode(omni.abl), video, model: model.as_ref() })?;
+    let r = bench_run(&BenchOptions { frames, abl: omni.abl.params(), video, model: model.as_ref() })?;
     if json_out {
         println!("{}", serde_json::to_string(&r)?);
     } else {
@@ -445,8 +475,8 @@ pub fn bench_omni(frames: usize, omni: &OmniArgs, video: Option<&str>, json_out:
 pub fn score(cmd: ScoreCommand) -> anyhow::Result<()> {
     match cmd {
         ScoreCommand::Bgs { dataset, abl } => {
-            let s = score_cdnet(&dataset, &AblParams::for_mode(abl), &CleanupParams::default())?;
-            print_json(&json!({ "dataset": dataset.display().to_string(), "abl": abl.to_string(), "scores": s }))
+            let s = score_cdnet(&dataset, &abl.params(), &CleanupParams::default())?;
+            print_json(&json!({ "dataset": dataset.display().to_string(), "abl": abl.name(), "scores": s }))
         }
         ScoreCommand::Masks { dataset, masks } => {
             let s = hybridcam::omni::bgs_eval::CdnetSequence::load(&dataset)?.score_mask_files(&masks)?;

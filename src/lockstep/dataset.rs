@@ -11,7 +11,7 @@ use crate::class::ObjectClass;
 use crate::classify::dataset::OmniSample;
 use crate::classify::features::{shape_features, HwMode};
 use crate::image::{BgrImage, GrayImage};
-use crate::omni::abl::Abl;
+use crate::omni::abl::{Abl, AblParams};
 use crate::omni::blobs::BlobExtractor;
 use crate::omni::pipeline::OmniConfig;
 use crate::sim::scenario::Scenario;
@@ -31,11 +31,14 @@ pub struct ExtractParams {
     pub warmup_s: f64,
     /// Keep every n-th frame of an object (1 = all), to thin out near-duplicate samples.
     pub frame_stride: u64,
+    /// Background model instead of the site configuration's (a model must be trained on the
+    /// blobs of the background model it will run with).
+    pub abl: Option<AblParams>,
 }
 
 impl Default for ExtractParams {
     fn default() -> Self {
-        Self { region_half_deg: 30.0, min_visible_fraction: 0.95, min_iou: 0.5, warmup_s: 2.0, frame_stride: 1 }
+        Self { region_half_deg: 30.0, min_visible_fraction: 0.95, min_iou: 0.5, warmup_s: 2.0, frame_stride: 1, abl: None }
     }
 }
 
@@ -63,7 +66,7 @@ pub fn extract_omni_samples(
     let mut sim = Simulator::new(scenario)?;
     let frames = frames_for(&sim, seconds)?;
     let cfg = omni.unwrap_or_else(|| omni_config_for(&sim));
-    let mut abl = Abl::new(cfg.abl)?;
+    let mut abl = Abl::new(params.abl.unwrap_or(cfg.abl))?;
     let mut blobs = BlobExtractor::new(cfg.cleanup)?;
     let (w, h) = (sim.scenario().omni.width as usize, sim.scenario().omni.height as usize);
     let mut frame = BgrImage::new(w, h);
@@ -77,8 +80,7 @@ pub fn extract_omni_samples(
     let mut last_kept: std::collections::HashMap<u32, u64> = std::collections::HashMap::new();
     for i in 0..frames {
         sim.render_omni(&mut frame);
-        frame.to_gray_into(&mut gray);
-        abl.apply(&gray, &mut mask)?;
+        abl.apply_frame(&frame, &mut gray, &mut mask)?;
         let found = blobs.extract(&mask)?;
         let truth = sim.truth();
         if i >= warmup {

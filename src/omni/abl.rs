@@ -20,13 +20,17 @@
 //!   do not light up the whole frame), and optionally raises the threshold to `noise_k` times the
 //!   measured noise. The parameters of [`AblParams::site`] were chosen by measurement on real
 //!   footage (CDnet highway), see its doc and `abl_site_study` in `tests/omni_pipeline.rs`.
+//!   With `colour` set, site mode also runs on colour frames ([`Abl::apply_bgr`]): one background
+//!   per channel, a pixel foreground where *any* channel differs by more than the threshold. A car
+//!   whose grey level happens to match the road is invisible in grey and plain in colour; on the
+//!   simulated site this halves the fragmented and missed objects (see [`AblParams::site_colour`]).
 
 use std::fmt;
 use std::str::FromStr;
 
 use thiserror::Error;
 
-use crate::image::GrayImage;
+use crate::image::{BgrImage, GrayImage};
 #[cfg(doc)]
 use crate::omni::blobs::CleanupParams;
 
@@ -40,14 +44,18 @@ pub enum AblError {
     #[error("empty frame ({width}x{height})")]
     EmptyFrame { width: usize, height: usize },
     /// A frame whose buffer length does not match its width × height.
-    #[error("frame buffer holds {len} bytes, but {width}x{height} needs {}", width * height)]
-    BadBuffer { width: usize, height: usize, len: usize },
+    #[error("frame buffer holds {len} bytes, but {width}x{height} with {channels} channel(s) needs {}", width * height * channels)]
+    BadBuffer { width: usize, height: usize, channels: usize, len: usize },
     /// A parameter outside its valid range.
     #[error("invalid ABL parameter {field} = {value}: {why}")]
     InvalidParam { field: &'static str, value: f64, why: &'static str },
     /// An unknown mode name.
     #[error("unknown ABL mode {0:?} (expected \"exact\" or \"site\")")]
     UnknownMode(String),
+    /// A frame with other channels than the model was seeded with (grey vs colour), or a colour
+    /// frame for a model not configured for colour.
+    #[error("frame has {got} channel(s), the background model {expected}")]
+    Channels { expected: usize, got: usize },
 }
 
 /// Which background model runs.
@@ -103,6 +111,9 @@ pub struct AblParams {
     /// seconds, so a few seconds is safe (a stopped vehicle joins the background after that time,
     /// as it should).
     pub absorb_after_frames: u32,
+    /// Site: colour frames given to [`Abl::apply_bgr`] are compared per channel (module doc);
+    /// grey frames still work through [`Abl::apply`]. Exact mode is grey only.
+    pub colour: bool,
 }
 
 impl AblParams {
@@ -116,6 +127,7 @@ impl AblParams {
             global_offset: false,
             noise_k: 0.0,
             absorb_after_frames: 0,
+            colour: false,
         }
     }
 
@@ -150,7 +162,17 @@ impl AblParams {
             global_offset: true,
             noise_k: 0.0,
             absorb_after_frames: 75,
+            colour: false,
         }
+    }
+
+    /// [`AblParams::site`] on colour frames (module doc). Not the default because it costs about
+    /// 3.5x the ABL time of grey (three float planes; `hybridcam bench omni --abl site-colour`);
+    /// on the simulated site it raises MOTA from ~0.48 to ~0.64 (seeds 201/202, 120 s) and on CDnet
+    /// highway the cleaned F from 0.923 to 0.949, but the omni and hybrid classification figures
+    /// stay where they are (README, "Background subtraction").
+    pub fn site_colour() -> Self {
+        Self { colour: true, ..Self::site() }
     }
 
     /// The defaults of a mode.
@@ -178,6 +200,9 @@ impl AblParams {
         }
         if !(self.noise_k >= 0.0 && self.noise_k.is_finite()) {
             return bad("noise_k", self.noise_k, "must be finite and >= 0");
+        }
+        if self.mode == AblMode::Exact && self.colour {
+            return bad("colour", 1.0, "exact mode (bgslibrary's ABL) is grey only");
         }
         Ok(())
     }
@@ -217,6 +242,20 @@ enum Model {
     Exact { bg: Vec<u8> },
     /// `age`: consecutive foreground frames per pixel (for ghost absorption).
     Site { bg: Vec<f32>, age: Vec<u16> },
+    /// As `Site` with one background plane per channel (B, G, R, `bg[c·n..(c+1)·n]`), planar so
+    /// the per-pixel step vectorises; `row`: one frame row split into its three channels.
+    SiteColour { bg: Vec<f32>, age: Vec<u16>, scratch: RowScratch },
+}
+
+impl Model {
+    /// Channels of the frames the model was seeded with (None before the first frame).
+    fn channels(&self) -> Option<usize> {
+        match self {
+            Model::Empty => None,
+            Model::Exact { .. } | Model::Site { .. } => Some(1),
+            Model::SiteColour { .. } => Some(3),
+        }
+    }
 }
 
 /// The ABL background subtractor. Buffers are allocated on the first frame only.
@@ -294,29 +333,110 @@ impl Abl {
                     *o = b.round().clamp(0.0, 255.0) as u8;
                 }
             }
+            Model::SiteColour { bg, .. } => {
+                let n = out.data.len();
+                for (k, o) in out.data.iter_mut().enumerate() {
+                    let px = [bg[k], bg[n + k], bg[2 * n + k]].map(|v| v.round().clamp(0.0, 255.0) as u8);
+                    *o = crate::image::gray_of(&px);
+                }
+            }
         }
+    }
+
+    /// Checks a frame of `channels` channels against the model (size, buffer, kind) and sizes
+    /// `mask` to it.
+    fn check_frame(&self, w: usize, h: usize, len: usize, channels: usize, mask: &mut GrayImage) -> Result<(), AblError> {
+        if w == 0 || h == 0 {
+            return Err(AblError::EmptyFrame { width: w, height: h });
+        }
+        if len != w * h * channels {
+            return Err(AblError::BadBuffer { width: w, height: h, channels, len });
+        }
+        if let Some(expected) = self.model.channels() {
+            if expected != channels {
+                return Err(AblError::Channels { expected, got: channels });
+            }
+            if (w, h) != (self.width, self.height) {
+                return Err(AblError::SizeChanged { expected_w: self.width, expected_h: self.height, got_w: w, got_h: h });
+            }
+        }
+        mask.width = w;
+        mask.height = h;
+        mask.data.resize(w * h, 0);
+        Ok(())
+    }
+
+    /// A colour frame the way the configured model takes it: compared in colour when `colour` is
+    /// set, else converted to grey (OpenCV's `COLOR_BGR2GRAY`) into `grey` first.
+    pub fn apply_frame(&mut self, frame: &BgrImage, grey: &mut GrayImage, mask: &mut GrayImage) -> Result<(), AblError> {
+        if self.params.colour {
+            self.apply_bgr(frame, mask)
+        } else {
+            frame.to_gray_into(grey);
+            self.apply(grey, mask)
+        }
+    }
+
+    /// As [`Abl::apply`] for a colour frame (site mode with `colour` set; module doc). The first
+    /// frame decides: a model seeded with grey frames refuses colour ones and vice versa.
+    pub fn apply_bgr(&mut self, frame: &BgrImage, mask: &mut GrayImage) -> Result<(), AblError> {
+        if !self.params.colour {
+            return Err(AblError::Channels { expected: 1, got: 3 });
+        }
+        let (w, h) = (frame.width, frame.height);
+        self.check_frame(w, h, frame.data.len(), 3, mask)?;
+        let px = &frame.data[..];
+        let n = w * h;
+        let Model::SiteColour { bg, age, scratch } = &mut self.model else {
+            self.width = w;
+            self.height = h;
+            let bg = (0..3).flat_map(|c| px.iter().skip(c).step_by(3).map(|&v| v as f32)).collect();
+            self.model = Model::SiteColour { bg, age: vec![0; n], scratch: RowScratch::default() };
+            mask.data.fill(0);
+            return Ok(());
+        };
+        let p = &self.params;
+        if p.global_offset || p.noise_k > 0.0 {
+            split_sampled_rows(px, w, &mut scratch.sampled);
+        }
+        let mut offset = [0.0f32; 3];
+        if p.global_offset {
+            for (c, o) in offset.iter_mut().enumerate() {
+                *o = median_signed_diff(sampled_channel_rows(&scratch.sampled, &bg[c * n..(c + 1) * n], w, c), &mut self.hist);
+            }
+        }
+        let mut t = p.threshold as f32;
+        if p.noise_k > 0.0 {
+            let sigma = (0..3)
+                .map(|c| noise_sigma(sampled_channel_rows(&scratch.sampled, &bg[c * n..(c + 1) * n], w, c), offset[c], &mut self.hist))
+                .fold(0.0f32, f32::max);
+            t = t.max(p.noise_k as f32 * sigma);
+        }
+        self.last_offset = offset.iter().sum::<f32>() / 3.0;
+        self.last_threshold = t;
+        let step = ColourStep::new(offset, t, p);
+        let (b0, rest) = bg.split_at_mut(n);
+        let (b1, b2) = rest.split_at_mut(n);
+        let rows = px.chunks_exact(3 * w).zip(mask.data.chunks_exact_mut(w)).zip(age.chunks_exact_mut(w));
+        let planes = b0.chunks_exact_mut(w).zip(b1.chunks_exact_mut(w)).zip(b2.chunks_exact_mut(w));
+        let mut split = std::mem::take(&mut scratch.channels);
+        split.resize(3 * w, 0);
+        for (((prow, mrow), arow), ((r0, r1), r2)) in rows.zip(planes) {
+            let (p0, rest) = split.split_at_mut(w);
+            let (p1, p2) = rest.split_at_mut(w);
+            for (((v, a), b), c) in prow.chunks_exact(3).zip(p0.iter_mut()).zip(p1.iter_mut()).zip(p2.iter_mut()) {
+                (*a, *b, *c) = (v[0], v[1], v[2]);
+            }
+            step.row(p0, p1, p2, r0, r1, r2, arow, mrow);
+        }
+        scratch.channels = split;
+        Ok(())
     }
 
     /// Classifies `frame` into `mask` (0 / 255, resized to the frame) and learns it.
     pub fn apply(&mut self, frame: &GrayImage, mask: &mut GrayImage) -> Result<(), AblError> {
         let (w, h) = (frame.width, frame.height);
-        if w == 0 || h == 0 {
-            return Err(AblError::EmptyFrame { width: w, height: h });
-        }
-        if frame.data.len() != w * h {
-            return Err(AblError::BadBuffer { width: w, height: h, len: frame.data.len() });
-        }
-        if !matches!(self.model, Model::Empty) && (w, h) != (self.width, self.height) {
-            return Err(AblError::SizeChanged {
-                expected_w: self.width,
-                expected_h: self.height,
-                got_w: w,
-                got_h: h,
-            });
-        }
-        mask.width = w;
-        mask.height = h;
-        mask.data.resize(w * h, 0);
+        self.check_frame(w, h, frame.data.len(), 1, mask)?;
         let px = &frame.data[..];
         match &mut self.model {
             Model::Empty => {
@@ -345,10 +465,10 @@ impl Abl {
             }
             Model::Site { bg, age } => {
                 let p = &self.params;
-                let offset = if p.global_offset { median_signed_diff(px, bg, w, &mut self.hist) } else { 0.0 };
+                let offset = if p.global_offset { median_signed_diff(sampled_rows(px, bg, w), &mut self.hist) } else { 0.0 };
                 let mut t = p.threshold as f32;
                 if p.noise_k > 0.0 {
-                    let sigma = noise_sigma(px, bg, offset, w, &mut self.hist);
+                    let sigma = noise_sigma(sampled_rows(px, bg, w), offset, &mut self.hist);
                     t = t.max(p.noise_k as f32 * sigma);
                 }
                 self.last_offset = offset;
@@ -358,6 +478,7 @@ impl Abl {
                     absorb_ghosts(px, bg, age, p.absorb_after_frames.min(u16::MAX as u32 - 1) as u16, &mask.data);
                 }
             }
+            Model::SiteColour { .. } => return Err(AblError::Channels { expected: 3, got: 1 }),
         }
         Ok(())
     }
@@ -471,14 +592,105 @@ fn absorb_ghosts(px: &[u8], bg: &mut [f32], age: &mut [u16], after: u16, mask: &
     }
 }
 
+/// One colour site-mode frame's constants, applied row by row ([`ColourStep::row`]).
+struct ColourStep {
+    offset: [f32; 3],
+    t: f32,
+    a_bg: f32,
+    a_fg: f32,
+    /// Ghost absorption after this many foreground frames (None: off).
+    absorb_after: Option<u16>,
+}
+
+/// The frame row split into its B, G, R planes (reused between rows and frames).
+#[derive(Debug, Clone, Default)]
+struct RowScratch {
+    channels: Vec<u8>,
+    /// The rows the global statistics sample, split the same way.
+    sampled: Vec<u8>,
+}
+
+impl ColourStep {
+    fn new(offset: [f32; 3], t: f32, p: &AblParams) -> Self {
+        Self {
+            offset,
+            t,
+            a_bg: p.alpha as f32,
+            a_fg: p.alpha_fg as f32,
+            absorb_after: (p.absorb_after_frames > 0).then(|| p.absorb_after_frames.min(u16::MAX as u32 - 1) as u16),
+        }
+    }
+
+    /// [`site_step`] then [`absorb_ghosts`] for one row of three channel planes: foreground where
+    /// any channel differs by more than `t`, every channel learning at the rate the pixel's class
+    /// gives. Each plane is its own argument (not an array of slices) so the compiler knows they
+    /// do not alias and vectorises the loop.
+    #[allow(clippy::too_many_arguments)]
+    fn row(&self, p0: &[u8], p1: &[u8], p2: &[u8], b0: &mut [f32], b1: &mut [f32], b2: &mut [f32], age: &mut [u16], mask: &mut [u8]) {
+        let n = mask.len();
+        let (p0, p1, p2, b0, b1, b2) = (&p0[..n], &p1[..n], &p2[..n], &mut b0[..n], &mut b1[..n], &mut b2[..n]);
+        let ([o0, o1, o2], t) = (self.offset, self.t);
+        for x in 0..n {
+            let (c0, c1, c2) = (b0[x] + o0, b1[x] + o1, b2[x] + o2);
+            let (d0, d1, d2) = (p0[x] as f32 - c0, p1[x] as f32 - c1, p2[x] as f32 - c2);
+            // Three compares, not `f32::max` (its NaN rule keeps the loop scalar).
+            let fg = (d0.abs() > t) | (d1.abs() > t) | (d2.abs() > t);
+            mask[x] = if fg { 255 } else { 0 };
+            let a = if fg { self.a_fg } else { self.a_bg };
+            b0[x] = c0 + a * d0;
+            b1[x] = c1 + a * d1;
+            b2[x] = c2 + a * d2;
+        }
+        let Some(after) = self.absorb_after else { return };
+        for x in 0..n.min(age.len()) {
+            if mask[x] == 0 {
+                age[x] = 0;
+            } else if age[x] >= after {
+                (b0[x], b1[x], b2[x]) = (p0[x] as f32, p1[x] as f32, p2[x] as f32);
+                age[x] = 0;
+            } else {
+                age[x] += 1;
+            }
+        }
+    }
+}
+
 /// Rows sampled by the global statistics (every 8th row keeps them cheap and still robust).
 const STAT_ROW_STEP: usize = 8;
 
-/// Median of `I − B` over sampled rows, at 1-level resolution (histogram of rounded values).
-fn median_signed_diff(px: &[u8], bg: &[f32], w: usize, hist: &mut [u32]) -> f32 {
+/// (frame row, background row) of the rows the global statistics sample, grey.
+fn sampled_rows<'a>(px: &'a [u8], bg: &'a [f32], w: usize) -> impl Iterator<Item = (&'a [u8], &'a [f32])> + 'a {
+    px.chunks_exact(w).step_by(STAT_ROW_STEP).zip(bg.chunks_exact(w).step_by(STAT_ROW_STEP))
+}
+
+/// The sampled rows of an interleaved B, G, R frame as three planes (B rows, then G, then R).
+fn split_sampled_rows(px: &[u8], w: usize, out: &mut Vec<u8>) {
+    let rows = px.len() / (3 * w);
+    let sampled = rows.div_ceil(STAT_ROW_STEP);
+    out.resize(3 * sampled * w, 0);
+    let (o0, rest) = out.split_at_mut(sampled * w);
+    let (o1, o2) = rest.split_at_mut(sampled * w);
+    let planes = o0.chunks_exact_mut(w).zip(o1.chunks_exact_mut(w)).zip(o2.chunks_exact_mut(w));
+    for (row, ((r0, r1), r2)) in px.chunks_exact(3 * w).step_by(STAT_ROW_STEP).zip(planes) {
+        for (((v, a), b), c) in row.chunks_exact(3).zip(r0.iter_mut()).zip(r1.iter_mut()).zip(r2.iter_mut()) {
+            (*a, *b, *c) = (v[0], v[1], v[2]);
+        }
+    }
+}
+
+/// Channel `c`'s (frame row, background row) of the sampled rows: `sampled` from
+/// [`split_sampled_rows`], `plane` the channel's background plane.
+fn sampled_channel_rows<'a>(sampled: &'a [u8], plane: &'a [f32], w: usize, c: usize) -> impl Iterator<Item = (&'a [u8], &'a [f32])> + 'a {
+    let per_plane = sampled.len() / 3;
+    sampled[c * per_plane..(c + 1) * per_plane].chunks_exact(w).zip(plane.chunks_exact(w).step_by(STAT_ROW_STEP))
+}
+
+/// Median of `I − B` over the sampled (frame row, background row) pairs, at 1-level resolution
+/// (histogram of rounded values).
+fn median_signed_diff<'a>(rows: impl Iterator<Item = (&'a [u8], &'a [f32])>, hist: &mut [u32]) -> f32 {
     hist.fill(0);
     let mut n = 0u32;
-    for (prow, brow) in px.chunks_exact(w).zip(bg.chunks_exact(w)).step_by(STAT_ROW_STEP) {
+    for (prow, brow) in rows {
         for (&i, &b) in prow.iter().zip(brow) {
             // Bin k holds d in [k − 255.5, k − 254.5); truncating a positive value is floor, and
             // avoids a libm `round` call per pixel.
@@ -492,12 +704,13 @@ fn median_signed_diff(px: &[u8], bg: &[f32], w: usize, hist: &mut [u32]) -> f32 
     median_bin(hist, n) as f32 - 255.0
 }
 
-/// Robust noise σ of `I − B − offset`: 1.4826 · median |·| over sampled rows.
-fn noise_sigma(px: &[u8], bg: &[f32], offset: f32, w: usize, hist: &mut [u32]) -> f32 {
+/// Robust noise σ of `I − B − offset` over the sampled (frame row, background row) pairs:
+/// 1.4826 · median |·|.
+fn noise_sigma<'a>(rows: impl Iterator<Item = (&'a [u8], &'a [f32])>, offset: f32, hist: &mut [u32]) -> f32 {
     hist.fill(0);
     let mut n = 0u32;
     // Half-level bins: |d| in [k/2, (k+1)/2) goes to bin k.
-    for (prow, brow) in px.chunks_exact(w).zip(bg.chunks_exact(w)).step_by(STAT_ROW_STEP) {
+    for (prow, brow) in rows {
         for (&i, &b) in prow.iter().zip(brow) {
             let d = ((i as f32 - b - offset).abs() * 2.0).min(511.0) as usize;
             if let Some(h) = hist.get_mut(d) {
@@ -651,6 +864,81 @@ mod tests {
             abl.apply(&f, &mut m).unwrap();
             assert!(m.data.iter().all(|&v| v == 0), "false positives at frame {k}");
         }
+    }
+
+    /// A red object on a green background of the same grey level (0.299·R ≈ 0.587·G).
+    fn same_grey_scene(with_object: bool) -> BgrImage {
+        let mut f = BgrImage::new(16, 8);
+        for y in 0..8 {
+            for x in 0..16 {
+                let red = with_object && (4..8).contains(&x) && y == 3;
+                f.set(x, y, if red { [0, 0, 200] } else { [0, 102, 0] });
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn colour_mode_sees_an_object_of_the_background_grey_level() {
+        assert_eq!(same_grey_scene(true).to_gray().data, same_grey_scene(false).to_gray().data, "same grey");
+        let count = |m: &GrayImage| m.data.iter().filter(|&&v| v == 255).count();
+        let mut m = GrayImage::new(0, 0);
+        let mut colour = Abl::new(AblParams::site_colour()).unwrap();
+        let mut grey = Abl::new(AblParams::site()).unwrap();
+        colour.apply_bgr(&same_grey_scene(false), &mut m).unwrap();
+        grey.apply(&same_grey_scene(false).to_gray(), &mut m).unwrap();
+        colour.apply_bgr(&same_grey_scene(true), &mut m).unwrap();
+        assert_eq!(count(&m), 4, "colour finds the object");
+        grey.apply(&same_grey_scene(true).to_gray(), &mut m).unwrap();
+        assert_eq!(count(&m), 0, "grey cannot");
+        // The object's pixels learn at alpha_fg, the rest at alpha: the background stays green.
+        let mut bg = GrayImage::new(0, 0);
+        colour.background_into(&mut bg);
+        assert_eq!(bg.get(5, 3), same_grey_scene(false).to_gray().get(5, 3));
+    }
+
+    #[test]
+    fn colour_and_grey_frames_do_not_mix_in_one_model() {
+        let mut m = GrayImage::new(0, 0);
+        let mut abl = Abl::new(AblParams::site_colour()).unwrap();
+        abl.apply_bgr(&same_grey_scene(false), &mut m).unwrap();
+        let e = abl.apply(&GrayImage::new(16, 8), &mut m).unwrap_err();
+        assert_eq!(e.to_string(), "frame has 1 channel(s), the background model 3");
+        let mut grey_only = Abl::new(AblParams::site()).unwrap();
+        assert_eq!(grey_only.apply_bgr(&same_grey_scene(false), &mut m).unwrap_err(), AblError::Channels { expected: 1, got: 3 });
+        // A grey frame still seeds a colour-capable model (a grey video source).
+        let mut abl = Abl::new(AblParams::site_colour()).unwrap();
+        abl.apply(&GrayImage::new(16, 8), &mut m).unwrap();
+        assert!(abl.apply_bgr(&same_grey_scene(false), &mut m).is_err());
+        let short = BgrImage { width: 16, height: 8, data: vec![0; 16 * 8] };
+        let e = Abl::new(AblParams::site_colour()).unwrap().apply_bgr(&short, &mut m).unwrap_err();
+        assert_eq!(e.to_string(), "frame buffer holds 128 bytes, but 16x8 with 3 channel(s) needs 384");
+        assert!(matches!(Abl::new(AblParams { colour: true, ..AblParams::exact() }), Err(AblError::InvalidParam { field: "colour", .. })));
+    }
+
+    #[test]
+    fn colour_mode_follows_drift_and_absorbs_ghosts_like_grey_mode() {
+        let mut abl = Abl::new(AblParams { absorb_after_frames: 10, ..AblParams::site_colour() }).unwrap();
+        let mut m = GrayImage::new(0, 0);
+        let mut f = BgrImage::new(32, 32);
+        for k in 0..200 {
+            let level = 60.0 + 0.4 * k as f32;
+            for (idx, p) in f.data.iter_mut().enumerate() {
+                *p = (level + ((idx * 7919) % 5) as f32 + (idx % 3) as f32 * 20.0).round() as u8;
+            }
+            abl.apply_bgr(&f, &mut m).unwrap();
+            assert!(m.data.iter().all(|&v| v == 0), "false positives at frame {k}");
+        }
+        // A first-frame object leaves a ghost that goes after the set time.
+        let mut abl = Abl::new(AblParams { absorb_after_frames: 10, ..AblParams::site_colour() }).unwrap();
+        abl.apply_bgr(&same_grey_scene(true), &mut m).unwrap();
+        let counts: Vec<usize> = (0..14)
+            .map(|_| {
+                abl.apply_bgr(&same_grey_scene(false), &mut m).unwrap();
+                m.data.iter().filter(|&&v| v == 255).count()
+            })
+            .collect();
+        assert_eq!(counts, [4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 0, 0, 0]);
     }
 
     #[test]

@@ -118,22 +118,36 @@ pub fn synthetic_frames(w: usize, h: usize) -> Vec<GrayImage> {
         .collect()
 }
 
-/// Up to `n` frames of a video, grey, resized to `w` x `h` with OpenCV's bilinear `resize`.
+/// Up to `n` frames of a video, grey, resized to `w` x `h` (see [`video_frames_bgr`]).
 pub fn video_frames(source: &str, n: usize, w: usize, h: usize) -> Result<Vec<GrayImage>, BenchError> {
+    Ok(video_frames_bgr(source, n, w, h)?.iter().map(BgrImage::to_gray).collect())
+}
+
+/// Up to `n` frames of a video in colour, resized to `w` x `h` with OpenCV's bilinear `resize`.
+pub fn video_frames_bgr(source: &str, n: usize, w: usize, h: usize) -> Result<Vec<BgrImage>, BenchError> {
     let mut reader = VideoReader::open(source)?;
     let mut bgr = BgrImage::new(0, 0);
     let mut out = Vec::new();
     let mut small = Mat::default();
     while out.len() < n && reader.read_bgr(&mut bgr)? {
-        let g = bgr.to_gray();
-        let m = Mat::new_rows_cols_with_data(g.height as i32, g.width as i32, &g.data)?;
+        let m = Mat::new_rows_cols_with_data(bgr.height as i32, (bgr.width * 3) as i32, &bgr.data)?;
+        let m = m.reshape(3, bgr.height as i32)?;
         imgproc::resize(&m, &mut small, Size::new(w as i32, h as i32), 0.0, 0.0, imgproc::INTER_LINEAR)?;
-        out.push(GrayImage { width: w, height: h, data: small.data_bytes()?.to_vec() });
+        out.push(BgrImage { width: w, height: h, data: small.data_bytes()?.to_vec() });
     }
     if out.is_empty() {
         return Err(BenchError::Input(format!("{source}: no frames")));
     }
     Ok(out)
+}
+
+/// Grey frames as colour ones (each channel the grey value): the synthetic sequence for the
+/// colour background model, which costs the same whatever the colours.
+fn grey_as_bgr(frames: &[GrayImage]) -> Vec<BgrImage> {
+    frames
+        .iter()
+        .map(|g| BgrImage { width: g.width, height: g.height, data: g.data.iter().flat_map(|&v| [v, v, v]).collect() })
+        .collect()
 }
 
 /// A kNN model with the paper's training-set sizes (96 motorcycles, 125 cars, 100 vans,
@@ -295,10 +309,19 @@ pub struct BenchOptions<'a> {
 
 /// Times our loop and the OpenCV loop on the same frames, one thread each, one after the other.
 pub fn run(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
-    let (frames, source) = match opts.video {
-        Some(v) => (video_frames(v, SYNTH_PERIOD, BENCH_W, BENCH_H)?, v.to_string()),
-        None => (synthetic_frames(BENCH_W, BENCH_H), "synthetic".to_string()),
+    let (bgr, frames, source) = match opts.video {
+        Some(v) => {
+            let bgr = video_frames_bgr(v, SYNTH_PERIOD, BENCH_W, BENCH_H)?;
+            let grey = bgr.iter().map(BgrImage::to_gray).collect();
+            (bgr, grey, v.to_string())
+        }
+        None => {
+            let grey = synthetic_frames(BENCH_W, BENCH_H);
+            (grey_as_bgr(&grey), grey, "synthetic".to_string())
+        }
     };
+    // Colour frames for the colour model, grey ones (converted outside the timing) otherwise.
+    let colour = opts.abl.colour;
     let own;
     let model = match opts.model {
         Some(m) => m,
@@ -312,13 +335,20 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
     let n = opts.frames.max(1);
 
     let mut pipe = OmniPipeline::new(cfg, model)?;
-    for f in &frames {
-        pipe.process_gray(f)?;
+    let step = |pipe: &mut OmniPipeline, k: usize| -> Result<(), OmniError> {
+        if colour {
+            pipe.process_bgr(&bgr[k % bgr.len()]).map(|_| ())
+        } else {
+            pipe.process_gray(&frames[k % frames.len()]).map(|_| ())
+        }
+    };
+    for k in 0..frames.len() {
+        step(&mut pipe, k)?;
     }
     let warm = *pipe.stage_times();
     let t = Instant::now();
     for k in 0..n {
-        pipe.process_gray(&frames[k % frames.len()])?;
+        step(&mut pipe, k)?;
     }
     let ours_s = t.elapsed().as_secs_f64();
     let st = *pipe.stage_times();
@@ -350,7 +380,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
         width: BENCH_W,
         height: BENCH_H,
         frames: n,
-        abl_mode: opts.abl.mode.to_string(),
+        abl_mode: if colour { format!("{} (colour)", opts.abl.mode) } else { opts.abl.mode.to_string() },
         fps,
         ms_per_frame: 1e3 * ours_s / n as f64,
         stages,

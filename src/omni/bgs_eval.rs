@@ -36,11 +36,12 @@ const NEG: u8 = 0;
 const POS: u8 = 1;
 const SKIP: u8 = 2;
 
-/// A CDnet sequence in memory: grey frames and the scored frames' folded truth.
+/// A CDnet sequence in memory: colour frames and the scored frames' folded truth.
 #[derive(Debug, Clone)]
 pub struct CdnetSequence {
     pub dir: PathBuf,
-    pub frames: Vec<GrayImage>,
+    /// Colour frames; grey models get them converted as the omni loop converts them.
+    pub frames: Vec<BgrImage>,
     /// 0-based index of the first scored frame.
     pub first_scored: usize,
     /// Folded truth (0 negative, 1 positive, 2 ignored) of frames `first_scored..`.
@@ -87,7 +88,7 @@ impl CdnetSequence {
         let mut bgr = BgrImage::new(0, 0);
         let mut frames = Vec::new();
         while frames.len() < last && reader.read_bgr(&mut bgr)? {
-            frames.push(bgr.to_gray());
+            frames.push(bgr.clone());
         }
         let Some(f0) = frames.first() else {
             return Err(layout(Path::new(&source), "no frames"));
@@ -126,10 +127,10 @@ impl CdnetSequence {
     pub fn score(&self, params: &AblParams, cleanup: &CleanupParams) -> Result<CdnetScores, BgsEvalError> {
         let mut abl = Abl::new(*params).map_err(|source| BgsEvalError::Abl { frame: 0, source })?;
         let mut ex = BlobExtractor::new(*cleanup).map_err(|source| BgsEvalError::Blob { frame: 0, source })?;
-        let mut mask = GrayImage::new(0, 0);
+        let (mut mask, mut grey) = (GrayImage::new(0, 0), GrayImage::new(0, 0));
         let (mut raw, mut cleaned) = (MaskCounts::default(), MaskCounts::default());
         for (k, f) in self.frames.iter().enumerate() {
-            abl.apply(f, &mut mask).map_err(|source| BgsEvalError::Abl { frame: k, source })?;
+            abl.apply_frame(f, &mut grey, &mut mask).map_err(|source| BgsEvalError::Abl { frame: k, source })?;
             if k < self.first_scored {
                 continue;
             }

@@ -183,6 +183,13 @@ impl StageTimes {
     }
 }
 
+/// A frame as the background model takes it.
+#[derive(Clone, Copy)]
+enum Frame<'a> {
+    Gray(&'a GrayImage),
+    Bgr(&'a BgrImage),
+}
+
 /// Region state of one confirmed track.
 #[derive(Debug, Clone)]
 struct VoteSlot {
@@ -244,14 +251,19 @@ impl<'m> OmniPipeline<'m> {
         self.frames
     }
 
-    /// Processes one colour frame (grey conversion as OpenCV's `COLOR_BGR2GRAY`).
+    /// Processes one colour frame: compared in colour when the ABL is set to (`abl.colour`, site
+    /// mode), else in grey (conversion as OpenCV's `COLOR_BGR2GRAY`).
     pub fn process_bgr(&mut self, frame: &BgrImage) -> Result<&OmniFrame, OmniError> {
         self.check(frame.width, frame.height, frame.data.len(), 3, "BGR")?;
+        if self.cfg.abl.colour {
+            self.run(Frame::Bgr(frame))?;
+            return Ok(&self.out);
+        }
         let t = Instant::now();
         let mut gray = std::mem::replace(&mut self.gray, GrayImage::new(0, 0));
         frame.to_gray_into(&mut gray);
         self.times.gray_ns += t.elapsed().as_nanos() as u64;
-        let r = self.run(&gray);
+        let r = self.run(Frame::Gray(&gray));
         self.gray = gray;
         r?;
         Ok(&self.out)
@@ -260,7 +272,7 @@ impl<'m> OmniPipeline<'m> {
     /// Processes one grey frame.
     pub fn process_gray(&mut self, frame: &GrayImage) -> Result<&OmniFrame, OmniError> {
         self.check(frame.width, frame.height, frame.data.len(), 1, "grey")?;
-        self.run(frame)?;
+        self.run(Frame::Gray(frame))?;
         Ok(&self.out)
     }
 
@@ -321,9 +333,12 @@ impl<'m> OmniPipeline<'m> {
         }
     }
 
-    fn run(&mut self, frame: &GrayImage) -> Result<(), OmniError> {
+    fn run(&mut self, frame: Frame<'_>) -> Result<(), OmniError> {
         let t0 = Instant::now();
-        self.abl.apply(frame, &mut self.raw)?;
+        match frame {
+            Frame::Gray(f) => self.abl.apply(f, &mut self.raw)?,
+            Frame::Bgr(f) => self.abl.apply_bgr(f, &mut self.raw)?,
+        }
         let t1 = Instant::now();
         self.blobs.clean(&self.raw)?;
         let t2 = Instant::now();
