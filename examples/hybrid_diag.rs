@@ -3,6 +3,9 @@
 //! JSON lines, then a summary — for finding out why an object got no or a wrong PTZ vote.
 //!
 //! `cargo run --release --example hybrid_diag -- SECONDS SEED [MODELS_DIR] [KEY=VALUE…]`
+//! (`loop.NAME=VALUE` PTZ-loop settings, `tracker.share_blobs` / `tracker.box_model` /
+//! `abl.colour` omni switches, anything else a scenario key; `KNN=FILE` in the environment for a
+//! kNN model trained for another background model).
 
 use hybridcam::classify::knn::KnnModel;
 use hybridcam::classify::svm::PtzClassifier;
@@ -51,9 +54,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed: u64 = args[2].parse()?;
     let models_dir = args.get(3).map_or("training/models", |s| s.as_str());
     let (tweaks, rest): (Vec<String>, Vec<String>) = args.iter().skip(4).cloned().partition(|a| a.starts_with("loop."));
-    let (tracker, sets): (Vec<String>, Vec<String>) = rest.into_iter().partition(|a| a.starts_with("tracker."));
+    let (tracker, sets): (Vec<String>, Vec<String>) = rest.into_iter().partition(|a| a.starts_with("tracker.") || a.starts_with("abl."));
     let sc = Scenario::load(&Scenario::default_path(), Some(seed), &sets)?;
-    let knn = KnnModel::load(Path::new("training/models/knn.json"))?;
+    // A kNN model of another background model (e.g. colour) from the environment variable KNN.
+    let knn_path = std::env::var("KNN").unwrap_or_else(|_| "training/models/knn.json".into());
+    let knn = KnnModel::load(Path::new(&knn_path))?;
     let lut = Lut::load(Path::new("lut/default.json"))?;
     let models = PtzClassifier::load_dir(Path::new(models_dir))?;
     let mut p = HybridEvalParams::default();
@@ -66,6 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         match t.as_str() {
             "tracker.share_blobs" => omni.tracker.share_blobs = true,
             "tracker.box_model" => omni.tracker.box_model = true,
+            "abl.colour" => omni.abl.colour = true,
             other => return Err(format!("unknown tracker switch {other}").into()),
         }
     }
