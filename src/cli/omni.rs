@@ -59,12 +59,9 @@ impl AblChoice {
         }
     }
 
-    fn name(self) -> &'static str {
-        match self {
-            AblChoice::Exact => "exact",
-            AblChoice::Site => "site",
-            AblChoice::SiteColour => "site-colour",
-        }
+    /// The name on the command line (clap's value name).
+    fn name(self) -> String {
+        clap::ValueEnum::to_possible_value(&self).map_or_else(|| format!("{self:?}"), |v| v.get_name().to_string())
     }
 }
 

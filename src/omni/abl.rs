@@ -424,9 +424,7 @@ impl Abl {
         for (((prow, mrow), arow), ((r0, r1), r2)) in rows.zip(planes) {
             let (p0, rest) = split.split_at_mut(w);
             let (p1, p2) = rest.split_at_mut(w);
-            for (((v, a), b), c) in prow.chunks_exact(3).zip(p0.iter_mut()).zip(p1.iter_mut()).zip(p2.iter_mut()) {
-                (*a, *b, *c) = (v[0], v[1], v[2]);
-            }
+            split_row(prow, p0, p1, p2);
             step.row(p0, p1, p2, r0, r1, r2, arow, mrow);
         }
         scratch.channels = split;
@@ -672,9 +670,14 @@ fn split_sampled_rows(px: &[u8], w: usize, out: &mut Vec<u8>) {
     let (o1, o2) = rest.split_at_mut(sampled * w);
     let planes = o0.chunks_exact_mut(w).zip(o1.chunks_exact_mut(w)).zip(o2.chunks_exact_mut(w));
     for (row, ((r0, r1), r2)) in px.chunks_exact(3 * w).step_by(STAT_ROW_STEP).zip(planes) {
-        for (((v, a), b), c) in row.chunks_exact(3).zip(r0.iter_mut()).zip(r1.iter_mut()).zip(r2.iter_mut()) {
-            (*a, *b, *c) = (v[0], v[1], v[2]);
-        }
+        split_row(row, r0, r1, r2);
+    }
+}
+
+/// One interleaved B, G, R row into its three channel rows.
+fn split_row(row: &[u8], r0: &mut [u8], r1: &mut [u8], r2: &mut [u8]) {
+    for (((v, a), b), c) in row.chunks_exact(3).zip(r0.iter_mut()).zip(r1.iter_mut()).zip(r2.iter_mut()) {
+        (*a, *b, *c) = (v[0], v[1], v[2]);
     }
 }
 
