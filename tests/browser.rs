@@ -258,6 +258,13 @@ fn dashboard_in_headless_chromium() {
     // Follow a car, then stop the service while it records: the clip is finished, not lost.
     let opt = wd.element("#target-class option[value='car']");
     wd.call("POST", &format!("/element/{opt}/click"), Some(json!({})));
+    // The click's request must reach the server before the browser closes (else the pedestrian
+    // follow still running passes for the car's below).
+    wait_for("the server to take target car", 20, || {
+        let (_, s) = http(port, "GET", "/api/status", None).ok()?;
+        let v: Value = serde_json::from_str(&s).ok()?;
+        (v["ptz"]["target_class"] == "car").then_some(())
+    });
     wd.call("DELETE", "", None);
     wait_for("the PTZ to follow a car", 150, || {
         let (_, s) = http(port, "GET", "/api/status", None).ok()?;
