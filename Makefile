@@ -3,7 +3,7 @@
 CARGO ?= cargo
 DEMO_OUT ?= out/demo
 
-.PHONY: demo render test deps bench eval eval-ptz model
+.PHONY: demo render test deps bench eval eval-ptz eval-sparse model
 HYBRIDCAM = $(CARGO) run --release --quiet --bin hybridcam --
 TRAIN_SEEDS ?= 1,2,3,4,5,6
 TEST_SEEDS ?= 101,102,103,104,105,106
@@ -42,6 +42,15 @@ eval-ptz: deps
 	$(HYBRIDCAM) eval --seconds 120 --seed 201 --target-class pedestrian --report $(EVAL_OUT)/follow_pedestrian --json > $(EVAL_OUT)/follow_pedestrian.json
 	$(HYBRIDCAM) eval --seconds 60 --seed 201 --target-class car --report $(EVAL_OUT)/follow_car_zoom --json > $(EVAL_OUT)/follow_car_zoom.json
 	$(HYBRIDCAM) eval --seconds 60 --seed 201 --target-class car --no-follow-zoom --report $(EVAL_OUT)/follow_car_no_zoom --json > $(EVAL_OUT)/follow_car_no_zoom.json
+
+# The hybrid figures in a quarter of the default traffic (10 objects a minute, the same mix), 300 s
+# per seed: how far crowding explains the gap to the paper. About 12 min here.
+SPARSE = --set traffic.van.rate_per_min=1.5 --set traffic.car.rate_per_min=4.5 \
+	--set traffic.motorcycle.rate_per_min=1.5 --set traffic.pedestrian.rate_per_min=2.5
+eval-sparse: deps
+	$(CARGO) build --release --bin hybridcam
+	mkdir -p $(EVAL_OUT)
+	for s in 201 202 203 204; do $(HYBRIDCAM) eval --seconds 300 --seed $$s $(SPARSE) --json > $(EVAL_OUT)/hybrid_sparse_$$s.json || exit 1; done
 
 # Rebuilds the shipped omni kNN model from simulated traffic: training samples from TRAIN_SEEDS,
 # held-out samples from TEST_SEEDS (used to pick the H/W mode and report test accuracy).

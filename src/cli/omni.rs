@@ -79,7 +79,7 @@ pub struct OmniArgs {
 impl OmniArgs {
     fn load_model(&self) -> anyhow::Result<KnnModel> {
         let path = self.model.clone().unwrap_or_else(default_model_path);
-        KnnModel::load(&path).with_context(|| format!("loading the kNN model (rebuild the default one with `make model`)"))
+        KnnModel::load(&path).context("loading the kNN model (rebuild the default one with `make model`)")
     }
 }
 

@@ -106,7 +106,7 @@ pub fn write_ptz_dataset(scenario: Scenario, p: &PtzDatasetParams, out: &Path, m
                     let inside = b.bbox.x > 1.0 && b.bbox.y > 1.0 && b.bbox.right() < w - 1.0 && b.bbox.bottom() < h - 1.0;
                     if iou >= 0.5 && inside && q.ptz_visible_fraction > 0.8 {
                         matched += 1;
-                        if matched % p.stride == 0 {
+                        if matched.is_multiple_of(p.stride) {
                             let name = format!("s{seed}_{n:06}.png");
                             let (crop, local) = crop_for_training(&ptz.to_gray(), b.bbox, q.class);
                             crate::video::write_gray(&out.join(&name), &crop).map_err(|e| LockstepError::Invalid { what: "crop", reason: e.to_string() })?;

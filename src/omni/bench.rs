@@ -359,7 +359,7 @@ pub fn run(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
         base.process(m)?;
     }
     // The baseline is slower; time fewer frames of it when many are asked for.
-    let nb = n.min(2 * SYNTH_PERIOD).max(1);
+    let nb = n.clamp(1, 2 * SYNTH_PERIOD);
     let t = Instant::now();
     for k in 0..nb {
         base.process(&mats[k % mats.len()])?;

@@ -174,7 +174,7 @@ impl PtzForeground {
     }
 
     /// The cleaned foreground mask of the last used frame (downscaled).
-    pub fn mask(&self) -> &Mat {
+    pub fn cleaned_mask(&self) -> &Mat {
         &self.clean
     }
 

@@ -909,12 +909,10 @@ impl<'m> PtzPipeline<'m> {
         let job = self.sched.job();
         let track = job.track_id().and_then(|id| omni.tracks.iter().find(|t| t.id == id));
         match (job, track) {
-            (Job::Idle, _) => {
-                if !self.went_home {
-                    let home = self.cfg.home;
-                    self.went_home = self.command(t_s, home, driver);
-                    self.aimed_for = None;
-                }
+            (Job::Idle, _) if !self.went_home => {
+                let home = self.cfg.home;
+                self.went_home = self.command(t_s, home, driver);
+                self.aimed_for = None;
             }
             (Job::Classify { .. }, Some(tr)) => {
                 if self.aimed_for == Some(job) {

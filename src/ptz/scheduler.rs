@@ -13,6 +13,7 @@
 //!   left the region before the camera is free.
 //! - `ClassifyFirst`: classification of every object comes first; following happens only while no
 //!   classify job is pending, and is resumed afterwards if its target is still valid.
+//!
 //! In both, the follow job keeps its first target while that track lives and keeps the target
 //! class, then takes the next candidate (oldest first) or the camera goes home.
 

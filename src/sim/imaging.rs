@@ -160,7 +160,7 @@ pub fn motion_blur_half(
     tmp: &mut Vec<u8>,
     dst: &mut [u8],
 ) {
-    debug_assert!(width % 2 == 0 && height % 2 == 0);
+    debug_assert!(width.is_multiple_of(2) && height.is_multiple_of(2));
     let (hw, hh) = (width / 2, height / 2);
     half.resize(3 * hw * hh, 0);
     tmp.resize(3 * hw * hh, 0);
