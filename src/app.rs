@@ -31,7 +31,7 @@ use crate::classify::svm::PtzClassifier;
 use crate::clock::SimClock;
 use crate::config::{Config, OnvifConfig, PtzConfig, PtzDriverConfig};
 use crate::dashboard::hub::{
-    self, Camera, ClassRecord, CommandError, DriverView, HubEvent, Jpeg, Journal, LoopHealth, ManualHold, Metrics,
+    self, ActivityLog, Camera, ClassRecord, CommandError, DriverView, HubEvent, Jpeg, Journal, LoopHealth, ManualHold, Metrics,
     OmniGeometry, OmniSnapshot, PtzCommand, PtzMode, PtzRequest, PtzSnapshot, TrackView, WebSettings,
 };
 use crate::driver::sim::{DynamicsError, PtzMechanics, SimPtzDriver};
@@ -297,7 +297,7 @@ impl App {
         let commands = p.commands;
         let zoom_follow = cfg.ptz.zoom_follow;
         let ptz_cfg = cfg.ptz.clone();
-        let (events, snapshot, metrics) = (p.events, p.ptz, Arc::clone(&p.metrics));
+        let (events, snapshot, activity_out, metrics) = (p.events, p.ptz, p.activity, Arc::clone(&p.metrics));
         let ptz = spawn("ptz", move || {
             let ptz_loop = match (&lut, &ptz_models) {
                 (Some(l), Some(m)) => Some(PtzPipeline::new(loop_cfg, l, m)?),
@@ -333,6 +333,8 @@ impl App {
                 ptz_class: None,
                 health: HealthMeter::new(),
                 events,
+                activity: ActivityLog::default(),
+                activity_out,
                 answers: answers_tx,
                 snapshot,
                 encoder: ptz_enc_tx,
@@ -899,6 +901,9 @@ struct PtzActor<'m> {
     ptz_class: Option<(u64, ObjectClass)>,
     health: HealthMeter,
     events: broadcast::Sender<HubEvent>,
+    /// The recent schedule events and commands, republished when one is added.
+    activity: ActivityLog,
+    activity_out: watch::Sender<Arc<ActivityLog>>,
     answers: SyncSender<PtzAnswerMsg>,
     snapshot: watch::Sender<Arc<PtzSnapshot>>,
     encoder: SyncSender<(u64, BgrImage)>,
@@ -1183,6 +1188,9 @@ impl PtzActor<'_> {
     }
 
     fn schedule_events(&mut self, ev: Vec<ScheduleEvent>) {
+        if ev.is_empty() {
+            return;
+        }
         for e in ev {
             if matches!(e, ScheduleEvent::Skipped { .. }) {
                 self.skipped_total += 1;
@@ -1191,8 +1199,15 @@ impl PtzActor<'_> {
                 }
                 self.skipped.push_back(e.clone());
             }
-            let _ = self.events.send(HubEvent::Schedule { event: e });
+            self.activity(HubEvent::Schedule { event: e });
         }
+        self.activity_out.send_replace(Arc::new(self.activity.clone()));
+    }
+
+    /// Sends an activity event to the SSE clients and keeps it in the log (published by the caller).
+    fn activity(&mut self, e: HubEvent) {
+        self.activity.push(&e);
+        let _ = self.events.send(e);
     }
 
     fn command(&mut self, c: PtzCommand) -> Result<PtzSnapshot, CommandError> {
@@ -1243,7 +1258,8 @@ impl PtzActor<'_> {
                 }
             }
         }
-        let _ = self.events.send(HubEvent::Command { t_s: t, command: c });
+        self.activity(HubEvent::Command { t_s: t, command: c });
+        self.activity_out.send_replace(Arc::new(self.activity.clone()));
         self.status = self.call(|d| d.status()).ok();
         Ok(self.publish())
     }

@@ -247,8 +247,14 @@ fn dashboard_in_headless_chromium() {
     assert!(link.contains("#42 motorcycle"), "{link}");
     let a = wd.element("#recordings a");
     wd.call("POST", &format!("/element/{a}/click"), Some(json!({})));
+    // The panel re-renders every 15 s: a click that hit the element just replaced is lost, so
+    // the link (the new one) is clicked again while the player has no source.
     let played = wait_for("the clip to play in the page", 30, || {
-        let v = wd.script("const p = document.getElementById('player'); return p.readyState >= 2 && p.currentTime > 0 ? [p.videoWidth, p.videoHeight, p.duration] : null");
+        let v = wd.script(
+            "const p = document.getElementById('player');
+             if (!p.getAttribute('src')) { const a = document.querySelector('#recordings a'); if (a) a.click(); return null; }
+             return p.readyState >= 2 && p.currentTime > 0 ? [p.videoWidth, p.videoHeight, p.duration] : null",
+        );
         v.as_array().cloned()
     });
     assert_eq!((played[0].as_u64(), played[1].as_u64()), (Some(320), Some(240)), "{played:?}");

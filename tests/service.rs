@@ -486,8 +486,18 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
     let mut followed = false;
     let mut follow_ids = Vec::new();
     let mut answers = Vec::new();
+    let all = collector.join().unwrap();
+    // The activity log holds the newest schedule events and commands, in the order sent.
+    let activity: Vec<HubEvent> = all.iter().filter(|e| matches!(e, HubEvent::Schedule { .. } | HubEvent::Command { .. })).cloned().collect();
+    let log = hub.activity.borrow().clone();
+    let newest = &activity[activity.len().saturating_sub(hybridcam::dashboard::hub::ACTIVITY_ENTRIES)..];
+    assert!(!newest.is_empty());
+    assert_eq!(log.entries.iter().cloned().collect::<Vec<_>>(), newest);
+    let (s, v) = rt.block_on(call_json(&r, get("/api/activity")));
+    assert_eq!(s, StatusCode::OK);
+    assert_eq!(v["entries"], serde_json::to_value(newest).unwrap());
     drop(r);
-    for e in collector.join().unwrap() {
+    for e in all {
         match e {
             HubEvent::Schedule { event } => {
                 let v = serde_json::to_value(&event).unwrap();

@@ -303,6 +303,12 @@ function activity(kind, e) {
   while (list.children.length > 60) list.lastElementChild.remove();
 }
 
+// A `schedule` or `command` event, live or from `/api/activity`.
+function onActivity(e) {
+  if (e.type === "schedule") activity(e.event.event, e.event);
+  else if (e.type === "command") activity("command", { t_s: e.t_s, reason: describe(e.command) });
+}
+
 // ---- health --------------------------------------------------------------------------------------
 function healthBlock(h, extra) {
   const stages = Object.entries(h.stage_ms || {});
@@ -387,8 +393,7 @@ function connect() {
       case "ptz": renderPtz(e); break;
       case "classification": onClassification(e.record); break;
       case "ptz_answer": onPtzAnswer(e); break;
-      case "schedule": activity(e.event.event, e.event); break;
-      case "command": activity("command", { t_s: e.t_s, reason: describe(e.command) }); break;
+      case "schedule": case "command": onActivity(e); break;
       case "lagged": state.lagged += e.missed; break;
       default: break;
     }
@@ -434,7 +439,8 @@ function init() {
   loadRecordings();
   setInterval(loadRecordings, 15000);
   setInterval(renderTracks, 200);
-  connect();
+  // The activity so far first, then the live events (so none is listed twice).
+  api("GET", "/api/activity").then((r) => r.entries.forEach(onActivity)).catch(() => {}).finally(connect);
 }
 
 init();

@@ -48,6 +48,13 @@ pub async fn classifications(State(hub): State<Hub>) -> Json<Value> {
     Json(json!({ "records": j.records, "counts": j.counts }))
 }
 
+/// The PTZ's recent scheduling decisions and operator commands, oldest first (the SSE
+/// `schedule` / `command` events that came before the client connected).
+pub async fn activity(State(hub): State<Hub>) -> Json<Value> {
+    let a = hub.activity.borrow().clone();
+    Json(json!({ "entries": a.entries }))
+}
+
 pub async fn counts(State(hub): State<Hub>) -> Json<Value> {
     let j = hub.journal.borrow().clone();
     Json(json!({ "counts": j.counts, "history": j.history }))

@@ -30,6 +30,8 @@ pub const COUNT_SAMPLE_S: f64 = 10.0;
 pub const COMMAND_QUEUE: usize = 16;
 /// Capacity of the event broadcast (a slower SSE client skips the oldest).
 pub const EVENT_QUEUE: usize = 256;
+/// Most entries of the PTZ activity log (as many as the page lists).
+pub const ACTIVITY_ENTRIES: usize = 60;
 
 /// Fixed geometry of the omni view, for drawing the region overlay.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -175,6 +177,27 @@ impl Journal {
         }
         self.history.push_back(CountSample { t_s, counts: self.counts });
         true
+    }
+}
+
+/// The PTZ's recent scheduling decisions and operator commands (the [`HubEvent::Schedule`] and
+/// [`HubEvent::Command`] events, newest last), so a page opened while the camera is busy shows
+/// what it serves and why instead of waiting for the next decision.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ActivityLog {
+    pub entries: VecDeque<HubEvent>,
+}
+
+impl ActivityLog {
+    /// Keeps `e` if it is a schedule event or a command (other events are not activity).
+    pub fn push(&mut self, e: &HubEvent) {
+        if !matches!(e, HubEvent::Schedule { .. } | HubEvent::Command { .. }) {
+            return;
+        }
+        if self.entries.len() == ACTIVITY_ENTRIES {
+            self.entries.pop_front();
+        }
+        self.entries.push_back(e.clone());
     }
 }
 
@@ -363,6 +386,7 @@ pub struct Publishers {
     pub omni: watch::Sender<Arc<OmniSnapshot>>,
     pub journal: watch::Sender<Arc<Journal>>,
     pub ptz: watch::Sender<Arc<PtzSnapshot>>,
+    pub activity: watch::Sender<Arc<ActivityLog>>,
     pub omni_jpeg: watch::Sender<Option<Jpeg>>,
     pub ptz_jpeg: watch::Sender<Option<Jpeg>>,
     pub events: broadcast::Sender<HubEvent>,
@@ -386,6 +410,7 @@ pub struct Hub {
     pub omni: watch::Receiver<Arc<OmniSnapshot>>,
     pub journal: watch::Receiver<Arc<Journal>>,
     pub ptz: watch::Receiver<Arc<PtzSnapshot>>,
+    pub activity: watch::Receiver<Arc<ActivityLog>>,
     pub omni_jpeg: watch::Receiver<Option<Jpeg>>,
     pub ptz_jpeg: watch::Receiver<Option<Jpeg>>,
     events: Arc<broadcast::Receiver<HubEvent>>,
@@ -413,6 +438,7 @@ pub fn hub(web: WebSettings) -> (Publishers, Hub) {
     let (omni_tx, omni) = watch::channel(Arc::new(OmniSnapshot::default()));
     let (journal_tx, journal) = watch::channel(Arc::new(Journal::default()));
     let (ptz_tx, ptz) = watch::channel(Arc::new(PtzSnapshot::default()));
+    let (activity_tx, activity) = watch::channel(Arc::new(ActivityLog::default()));
     let (omni_jpeg_tx, omni_jpeg) = watch::channel(None);
     let (ptz_jpeg_tx, ptz_jpeg) = watch::channel(None);
     let (events_tx, events) = broadcast::channel(EVENT_QUEUE);
@@ -422,6 +448,7 @@ pub fn hub(web: WebSettings) -> (Publishers, Hub) {
         omni: omni_tx,
         journal: journal_tx,
         ptz: ptz_tx,
+        activity: activity_tx,
         omni_jpeg: omni_jpeg_tx,
         ptz_jpeg: ptz_jpeg_tx,
         events: events_tx,
@@ -432,6 +459,7 @@ pub fn hub(web: WebSettings) -> (Publishers, Hub) {
         omni,
         journal,
         ptz,
+        activity,
         omni_jpeg,
         ptz_jpeg,
         events: Arc::new(events),
@@ -440,4 +468,26 @@ pub fn hub(web: WebSettings) -> (Publishers, Hub) {
         web: Arc::new(web),
     };
     (publishers, hub)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ptz::scheduler::JobKind;
+
+    #[test]
+    fn activity_log_keeps_the_newest_schedule_events_and_commands_only() {
+        let mut log = ActivityLog::default();
+        log.push(&HubEvent::PtzAnswer { track_id: 1, t_s: 0.0, ptz_only: None, hybrid: None });
+        assert!(log.entries.is_empty(), "a PTZ answer is not activity");
+        for k in 0..ACTIVITY_ENTRIES + 5 {
+            let event = ScheduleEvent::Started { kind: JobKind::Classify, track_id: k as u64, t_s: k as f64, reason: "r" };
+            log.push(&HubEvent::Schedule { event });
+        }
+        log.push(&HubEvent::Command { t_s: 99.0, command: PtzCommand::Home });
+        assert_eq!(log.entries.len(), ACTIVITY_ENTRIES);
+        let first = ScheduleEvent::Started { kind: JobKind::Classify, track_id: 6, t_s: 6.0, reason: "r" };
+        assert_eq!(log.entries.front(), Some(&HubEvent::Schedule { event: first }), "the oldest went first");
+        assert_eq!(log.entries.back(), Some(&HubEvent::Command { t_s: 99.0, command: PtzCommand::Home }));
+    }
 }

@@ -30,6 +30,7 @@ pub fn router(hub: Hub) -> Router {
         .route("/api/status", get(api::status))
         .route("/api/tracks", get(api::tracks))
         .route("/api/classifications", get(api::classifications))
+        .route("/api/activity", get(api::activity))
         .route("/api/counts", get(api::counts))
         .route("/api/events", get(|State(h): State<Hub>| async move { events::sse(&h) }))
         .route("/api/target", post(api::set_target))

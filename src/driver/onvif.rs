@@ -11,7 +11,8 @@
 //!
 //! "Moving" is judged from the reported positions as well as MoveStatus: many cameras never fill
 //! MoveStatus in or leave it at MOVING for ever. After a command the camera counts as settled once
-//! it is at the commanded target, or once its position has not changed for
+//! it reports the commanded target twice in a row (within the tolerance and no longer changing), or
+//! once its position has not changed for
 //! [`OnvifOptions::settle_window_s`] (and that long has passed since the command, so a camera that
 //! has not started yet is not mistaken for one that has arrived).
 
@@ -253,7 +254,10 @@ impl Settle {
         let at_target = target.is_some_and(|t| pose.approx_eq(&t, o.tolerance_deg, o.zoom_rel_tol));
         let camera_idle = cam.pan_tilt == MoveState::Idle && cam.zoom == MoveState::Idle;
         let waited = now - sent >= o.settle_window_s;
-        let settled = at_target || (waited && (still_for >= o.settle_window_s || (camera_idle && !changed)));
+        // At the target *and* still: a camera that reaches the tolerance while it still creeps
+        // towards the exact pose would be called settled and then, a poll later, moving again
+        // (and a PTZ loop would feed MOG2 a frame taken in motion).
+        let settled = (at_target && !changed) || (waited && (still_for >= o.settle_window_s || (camera_idle && !changed)));
         if settled {
             self.pending = None;
         }
@@ -659,8 +663,9 @@ mod tests {
         s.commanded(1.0, Some(p(10.0)));
         assert!(s.observe(1.05, p(0.0), &cam(MoveState::Idle), &o), "not started yet is not settled");
         assert!(s.observe(1.2, p(4.0), &cam(MoveState::Moving), &o));
-        assert!(!s.observe(1.4, p(10.05), &cam(MoveState::Moving), &o), "at the target: settled");
-        assert!(!s.observe(1.5, p(10.05), &cam(MoveState::Moving), &o), "stays settled");
+        assert!(s.observe(1.4, p(9.9), &cam(MoveState::Moving), &o), "within tolerance but still moving");
+        assert!(!s.observe(1.45, p(9.9), &cam(MoveState::Moving), &o), "at the target and still: settled");
+        assert!(!s.observe(1.5, p(9.9), &cam(MoveState::Moving), &o), "stays settled");
         // A camera that stops short (blocked, or a stop) and says MOVING for ever: settled once its
         // position has not changed for the window.
         s.commanded(2.0, Some(p(50.0)));
