@@ -36,6 +36,8 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "classify_max_queue" => c.scheduler.classify_max_queue = v.parse()?,
         "classify_enabled" => c.scheduler.classify_enabled = v.parse()?,
         "follow_early_votes" => c.scheduler.follow_early_votes = v.parse()?,
+        "follow_pedestrian_max_speed_m_s" => c.follow_pedestrian_max_speed_m_s = f()?,
+        "follow_speed_window" => c.follow_speed_window = v.parse()?,
         "target_class" => p.target_class = Some(v.parse()?),
         "lead" => p.lead = hybridcam::lockstep::hybrid_eval::lead_by_name(v)?,
         "warmup_frames" => p.foreground.warmup_frames = v.parse()?,

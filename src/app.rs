@@ -216,6 +216,10 @@ impl App {
             fps: ptz_sim.fps(),
             follow_zoom: cfg.ptz.zoom_follow,
             hfov_1x_deg: cfg.ptz.hfov_deg.unwrap_or(ptz_sim.ptz_rig().hfov_deg),
+            mount_height_m: match &cfg.ptz.driver {
+                PtzDriverConfig::Sim => cfg.ptz.mount_height_m.or(Some(ptz_sim.ptz_rig().position.z)),
+                PtzDriverConfig::Onvif(_) => cfg.ptz.mount_height_m,
+            },
             zoom_max: driver.limits().zoom_max,
             home: cfg.ptz.home.unwrap_or(ptz_sim.ptz_home()),
             ..Default::default()

@@ -23,6 +23,7 @@
 //! zoom_follow = true
 //! point_zoom = 2.0             # zoom for operator "point here" commands
 //! manual_hold_s = 10.0         # scheduled jobs wait this long after an operator command
+//! mount_height_m = 4.5         # PTZ height above the road (a real PTZ; the simulated one's is known)
 //!
 //! [stream]
 //! jpeg_quality = 75
@@ -132,6 +133,9 @@ pub struct RawPtz {
     pub height: Option<usize>,
     /// Horizontal field of view at 1x, degrees (follow re-aims by fractions of it).
     pub hfov_deg: Option<f64>,
+    /// Height of the PTZ above the road, metres: lets the loop measure a followed object's
+    /// ground speed (a "pedestrian" moving like a car is a track that switched objects).
+    pub mount_height_m: Option<f64>,
     /// The pose the loop sends the PTZ to when idle: [pan_deg, tilt_deg, zoom].
     pub home: Option<[f64; 3]>,
     /// Overrides the LUT file's zoom law.
@@ -256,6 +260,8 @@ pub struct PtzConfig {
     pub frame_size: (usize, usize),
     /// `None`: the simulated rig's.
     pub hfov_deg: Option<f64>,
+    /// `None`: the simulated rig's on the simulated site; unknown (speed check off) with a real PTZ.
+    pub mount_height_m: Option<f64>,
     /// `None`: the simulated rig's home pose.
     pub home: Option<PtzPose>,
 }
@@ -495,6 +501,9 @@ impl Config {
         if let Some(h) = p.hfov_deg.filter(|h| !(h.is_finite() && *h > 0.0 && *h < 180.0)) {
             return Err(invalid("ptz.hfov_deg", format!("{h} must be in (0, 180)")));
         }
+        if let Some(h) = p.mount_height_m.filter(|h| !(h.is_finite() && *h > 0.0 && *h <= 200.0)) {
+            return Err(invalid("ptz.mount_height_m", format!("{h} must be in (0, 200] metres")));
+        }
         if let Some(h) = p.home.filter(|h| !(h.iter().all(|v| v.is_finite()) && h[2] >= 1.0)) {
             return Err(invalid("ptz.home", format!("{h:?} must be [pan_deg, tilt_deg, zoom ≥ 1], finite")));
         }
@@ -511,6 +520,7 @@ impl Config {
                 source,
                 frame_size,
                 hfov_deg: p.hfov_deg,
+                mount_height_m: p.mount_height_m,
                 home: p.home.map(|[pan, tilt, zoom]| PtzPose::new(pan, tilt, zoom)),
             },
             stream: StreamConfig { jpeg_quality, ptz_max_width },
@@ -669,6 +679,7 @@ mod tests {
             ("[omni]\nwidth = 640", "omni.width"),
             ("[omni]\nwidth = 640\nheight = 480", "omni.width"),
             ("[omni]\nregion_half_deg = 0", "omni.region_half_deg"),
+            ("[ptz]\nmount_height_m = -1.0", "ptz.mount_height_m"),
             ("[omni]\nlooping = true", "omni.looping"),
         ] {
             let e = parse(text).unwrap_err().to_string();

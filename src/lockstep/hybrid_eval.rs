@@ -253,6 +253,7 @@ pub fn evaluate_hybrid(
         hfov_1x_deg: s.ptz.hfov_deg,
         zoom_max: s.ptz.zoom_max,
         home: sim.ptz_home(),
+        mount_height_m: Some(sim.ptz_rig().position.z),
         // Every track's votes are scored at the end.
         vote_retention: None,
         ..params.ptz

@@ -56,7 +56,7 @@ use crate::ptz::entry::{entry_aim, view_half_angles, zoom_to_fill, GroundTrack};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
 use serde::Serialize;
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use thiserror::Error;
 
 /// Errors that stop the PTZ loop (driver errors do not: see the module docs).
@@ -135,6 +135,23 @@ pub struct PtzLoopConfig {
     /// The follow zoom changes only when the zoom law's value differs from the held one by more
     /// than this fraction (the omni box area is noisy; every zoom change costs sharpness).
     pub follow_zoom_hysteresis: f64,
+    /// Height of the PTZ above the ground, metres: turns the LUT's ground track (in camera
+    /// heights) into metres per second for `follow_pedestrian_max_speed_m_s`. `None`: unknown,
+    /// that check is off.
+    pub mount_height_m: Option<f64>,
+    /// A followed pedestrian whose track's ground speed, median over the last
+    /// `follow_speed_window` omni frames, exceeds this is on another object: the omni track
+    /// switched to a passing vehicle, and the camera would follow a car under a pedestrian label.
+    /// The follow ends and that track is not followed again (its label is no longer valid).
+    /// 0: off. Pedestrians walk 1–2 m/s, vehicles here drive 6–15 m/s; the threshold sits
+    /// above what walkers reach *as measured*: the LUT ground speed of a blob centroid far from
+    /// the camera is noisy (pedestrians on seeds 201–203: median 1.3–2.4 m/s, but the 90th
+    /// percentile of single frames up to 6.4). Pedestrian follow, `eval --seconds 120
+    /// --target-class pedestrian`, seeds 201 / 202 / 203 / 204: on target 0.756 / 0.673 /
+    /// 0.718 / 0.780 without the check, 0.741 / 0.816 / 0.847 / 0.876 with it (7 m/s, 16
+    /// frames); 4 m/s over 8 frames in a row also ended follows of walkers.
+    pub follow_pedestrian_max_speed_m_s: f64,
+    pub follow_speed_window: usize,
     /// A classify job also ends when its object, predicted (LUT) inside the still, warmed-up view,
     /// has had no blob there for this many consecutive frames: a spurious omni track (a ghost, a
     /// fragment) has no object to show, and waiting out `classify_max_s` kept the camera from the
@@ -192,6 +209,9 @@ impl Default for PtzLoopConfig {
             follow_command_interval_s: 0.08,
             follow_velocity_smoothing: 0.3,
             follow_zoom_hysteresis: 0.25,
+            mount_height_m: None,
+            follow_pedestrian_max_speed_m_s: 7.0,
+            follow_speed_window: 16,
             classify_unseen_frames: 20,
             min_votes: 5,
             blob_gone_frames: 3,
@@ -234,6 +254,15 @@ impl PtzLoopConfig {
         }
         if !(self.classify_hold_middle > 0.0 && self.classify_hold_middle <= 1.0) {
             return bad("classify_hold_middle", "must be in (0, 1]");
+        }
+        if self.mount_height_m.is_some_and(|h| !(h.is_finite() && h > 0.0)) {
+            return bad("mount_height_m", "must be finite and > 0");
+        }
+        if !(self.follow_pedestrian_max_speed_m_s.is_finite() && self.follow_pedestrian_max_speed_m_s >= 0.0) {
+            return bad("follow_pedestrian_max_speed_m_s", "must be finite and ≥ 0 (0: off)");
+        }
+        if self.follow_speed_window == 0 {
+            return bad("follow_speed_window", "must be ≥ 1");
         }
         if self.vote_retention == Some(0) {
             return bad("vote_retention", "must keep at least one track");
@@ -369,6 +398,9 @@ pub struct PtzPipeline<'m> {
     job_votes: u32,
     /// Consecutive still frames of the classify job with its object predicted in view and no blob.
     unseen_in_view: u32,
+    /// Ground speeds (m/s) of the followed track over its last omni frames, and its id.
+    follow_speeds: VecDeque<f64>,
+    speeds_of: Option<u64>,
     votes: BTreeMap<u64, PtzVotes>,
     /// Tracks that entered the classification region and are still live: any of them crossing
     /// the still view is classified, not only the job's.
@@ -412,6 +444,8 @@ impl<'m> PtzPipeline<'m> {
             blob_gone: 0,
             job_votes: 0,
             unseen_in_view: 0,
+            follow_speeds: VecDeque::new(),
+            speeds_of: None,
             votes: BTreeMap::new(),
             entered: BTreeSet::new(),
             last_seen: BTreeMap::new(),
@@ -499,6 +533,7 @@ impl<'m> PtzPipeline<'m> {
         }
         self.was_moving = moving;
         self.pose = pose;
+        self.check_follow_label(t_s, omni);
         self.steer(t_s, omni, driver, (frame.width as f64, frame.height as f64));
         // Foreground and classification on still frames of a classify or follow job.
         self.frame += 1;
@@ -811,6 +846,31 @@ impl<'m> PtzPipeline<'m> {
         warmup_s + ((half_fov + half_obj) / omega).min(self.cfg.classify_entry_max_s)
     }
 
+    /// Ends a pedestrian follow whose track moves faster than a pedestrian can
+    /// (`follow_pedestrian_max_speed_m_s`): the omni track has switched to a vehicle.
+    fn check_follow_label(&mut self, t_s: f64, omni: &OmniFrame) {
+        let max = self.cfg.follow_pedestrian_max_speed_m_s;
+        let pedestrian = self.sched.config().target_class == Some(ObjectClass::Pedestrian);
+        let (Job::Follow { track_id, .. }, Some(height_m), true) = (self.sched.job(), self.cfg.mount_height_m, max > 0.0 && pedestrian) else {
+            return;
+        };
+        if self.speeds_of != Some(track_id) {
+            self.speeds_of = Some(track_id);
+            self.follow_speeds.clear();
+        }
+        let Some(tr) = omni.tracks.iter().find(|t| t.id == track_id) else { return };
+        let Some(g) = GroundTrack::of(self.lut, tr, self.cfg.fps) else { return };
+        if self.follow_speeds.len() == self.cfg.follow_speed_window {
+            self.follow_speeds.pop_front();
+        }
+        self.follow_speeds.push_back(g.vel[0].hypot(g.vel[1]) * height_m);
+        if self.follow_speeds.len() == self.cfg.follow_speed_window && median(&self.follow_speeds) > max {
+            self.follow_speeds.clear();
+            let ev = self.sched.drop_follow_target(track_id, t_s, "the track moves faster than a pedestrian: it switched to another object");
+            self.push_schedule(ev);
+        }
+    }
+
     /// The follow job's steering (module docs): smoothed velocity, held zoom, a command every
     /// `follow_command_interval_s` to the lead's prediction.
     fn steer_follow(&mut self, t_s: f64, job: Job, tr: &OmniTrack, driver: &mut dyn PtzDriver) {
@@ -957,6 +1017,13 @@ impl<'m> PtzPipeline<'m> {
     }
 }
 
+/// Median of a non-empty window (the upper one of an even count).
+fn median(v: &VecDeque<f64>) -> f64 {
+    let mut s: Vec<f64> = v.iter().copied().collect();
+    s.sort_unstable_by(f64::total_cmp);
+    s[s.len() / 2]
+}
+
 /// Drops the oldest tracks (smallest ids: ids grow) of `map` beyond `cap`.
 fn keep_newest<V>(map: &mut BTreeMap<u64, V>, cap: usize) {
     while map.len() > cap {
@@ -1084,6 +1151,7 @@ mod follow_tests {
     use crate::driver::sim::{PtzDynamics, SimPtzDriver};
     use crate::driver::PtzLimits;
     use crate::mapping::lut::{GridSample, GridSpec};
+    use crate::ptz::scheduler::JobKind;
     use crate::track::tracker::TrackState;
     use std::path::Path;
 
@@ -1244,6 +1312,53 @@ mod follow_tests {
         assert!(none.steady_err_deg > 1.0, "none {}", none.steady_err_deg);
         assert!(delay.steady_err_deg < 0.4, "delay {}", delay.steady_err_deg);
         assert!(delay.steady_err_deg < paper.steady_err_deg && paper.steady_err_deg < none.steady_err_deg, "delay {} paper {} none {}", delay.steady_err_deg, paper.steady_err_deg, none.steady_err_deg);
+    }
+
+    /// Follows a pedestrian track for 100 frames on the linear LUT with the PTZ 5 m up: it walks
+    /// at 1 px/frame (1.5 m/s on the ground) and, from `fast_from`, moves at 10 px/frame
+    /// (15 m/s: the omni track took a passing car). Returns the frames followed and the reasons
+    /// the follow jobs finished.
+    fn follow_with_speed(fast_from: Option<u64>) -> (u32, Vec<&'static str>) {
+        let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
+        let lut = linear_lut();
+        let home = PtzPose::new(0.0, -30.0, 1.0);
+        let mut cfg = PtzLoopConfig { home, follow_zoom: false, mount_height_m: Some(5.0), ..Default::default() };
+        cfg.scheduler.target_class = Some(ObjectClass::Pedestrian);
+        let clock = SimClock::new(0.0);
+        let mut driver = SimPtzDriver::builder(clock.clone()).home(home).build().unwrap();
+        let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+        let frame = BgrImage::new(64, 48);
+        let (mut x, mut followed, mut finished) = (100.0, 0, Vec::new());
+        for k in 0..100u64 {
+            let t = k as f64 / 25.0;
+            clock.set(t);
+            let v = if fast_from.is_some_and(|f| k >= f) { 10.0 } else { 1.0 };
+            x += v;
+            let c = Point2::new(x, 240.0);
+            let track = OmniTrack { bbox: Rect::new(c.x - 4.0, c.y - 8.0, 8.0, 16.0), centroid: c, velocity: Point2::new(v, 0.0), ..crate::ptz::scheduler::tests::track(7) };
+            let events = if k == 0 { vec![OmniEvent::Classified { track_id: 7, frame: k, class: Some(ObjectClass::Pedestrian), votes: [0, 0, 0, 9] }] } else { Vec::new() };
+            let omni = OmniFrame { frame: k, tracks: vec![track], events };
+            let status = driver.status();
+            let out = ptz.process(t, &omni, &frame, status, &mut driver).unwrap();
+            for e in &out.events {
+                if let PtzEvent::Schedule(ScheduleEvent::Finished { kind: JobKind::Follow, reason, .. }) = e {
+                    finished.push(*reason);
+                }
+            }
+            followed += matches!(ptz.scheduler().job(), Job::Follow { track_id: 7, .. }) as u32;
+        }
+        (followed, finished)
+    }
+
+    #[test]
+    fn a_pedestrian_track_at_car_speed_is_no_longer_followed() {
+        let (walked, ended) = follow_with_speed(None);
+        assert_eq!((walked, ended.len()), (100, 0), "a walker is followed throughout: {ended:?}");
+        let (followed, ended) = follow_with_speed(Some(40));
+        // The (upper) median of the last 16 frames passes 7 m/s once 8 of them are fast: on
+        // the 8th fast frame, k = 47.
+        assert_eq!(followed, 47);
+        assert_eq!(ended, ["the track moves faster than a pedestrian: it switched to another object"]);
     }
 
     #[test]

@@ -20,7 +20,7 @@
 use crate::class::ObjectClass;
 use crate::omni::pipeline::{OmniEvent, OmniFrame};
 use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use thiserror::Error;
 
 /// Errors of scheduler configuration.
@@ -155,12 +155,23 @@ pub struct Scheduler {
     follow_order: Vec<u64>,
     /// Live tracks still in the region whose votes so far name a class (`follow_early_votes`).
     provisional: BTreeMap<u64, ObjectClass>,
+    /// Live tracks whose label the PTZ loop found no longer valid ([`Scheduler::drop_follow_target`]):
+    /// never followed again.
+    rejected: BTreeSet<u64>,
 }
 
 impl Scheduler {
     pub fn new(cfg: SchedulerConfig) -> Result<Self, SchedulerError> {
         cfg.validate()?;
-        Ok(Self { cfg, job: Job::Idle, classify_queue: VecDeque::new(), classes: BTreeMap::new(), follow_order: Vec::new(), provisional: BTreeMap::new() })
+        Ok(Self {
+            cfg,
+            job: Job::Idle,
+            classify_queue: VecDeque::new(),
+            classes: BTreeMap::new(),
+            follow_order: Vec::new(),
+            provisional: BTreeMap::new(),
+            rejected: BTreeSet::new(),
+        })
     }
 
     pub fn config(&self) -> &SchedulerConfig {
@@ -205,6 +216,22 @@ impl Scheduler {
         if let Job::Classify { track_id: current, .. } = self.job {
             if current == track_id {
                 ev.push(ScheduleEvent::Finished { kind: JobKind::Classify, track_id, t_s, reason });
+                self.job = Job::Idle;
+                self.pick(t_s, &mut ev);
+            }
+        }
+        ev
+    }
+
+    /// The followed track no longer carries its label (the PTZ loop saw it behave as no object of
+    /// the target class can: it switched to another object): the follow ends, the track is never
+    /// followed again, and the next candidate is taken.
+    pub fn drop_follow_target(&mut self, track_id: u64, t_s: f64, reason: &'static str) -> Vec<ScheduleEvent> {
+        let mut ev = Vec::new();
+        self.rejected.insert(track_id);
+        if let Job::Follow { track_id: current, .. } = self.job {
+            if current == track_id {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason });
                 self.job = Job::Idle;
                 self.pick(t_s, &mut ev);
             }
@@ -264,6 +291,7 @@ impl Scheduler {
         for id in gone {
             self.forget(id, t_s, &mut ev);
         }
+        self.rejected.retain(|id| live.contains(id));
         if let Job::Follow { track_id, .. } = self.job {
             if !self.is_target(track_id) {
                 ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "its class is no longer the target class" });
@@ -282,6 +310,7 @@ impl Scheduler {
 
     fn forget(&mut self, track_id: u64, t_s: f64, ev: &mut Vec<ScheduleEvent>) {
         self.classes.remove(&track_id);
+        self.rejected.remove(&track_id);
         self.follow_order.retain(|&id| id != track_id);
         if let Some(pos) = self.classify_queue.iter().position(|p| p.track_id == track_id) {
             self.classify_queue.remove(pos);
@@ -304,6 +333,9 @@ impl Scheduler {
     /// provisional one.
     fn is_target(&self, track_id: u64) -> bool {
         let Some(target) = self.cfg.target_class else { return false };
+        if self.rejected.contains(&track_id) {
+            return false;
+        }
         match self.classes.get(&track_id) {
             Some(decided) => *decided == Some(target),
             None => self.provisional.get(&track_id) == Some(&target),
@@ -397,6 +429,22 @@ pub(crate) mod tests {
 
     fn classified(id: u64, c: ObjectClass) -> OmniEvent {
         OmniEvent::Classified { track_id: id, frame: 0, class: Some(c), votes: [0; 4] }
+    }
+
+    #[test]
+    fn a_dropped_follow_target_is_not_followed_again_and_the_next_is_taken() {
+        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, ..Default::default() };
+        let mut s = Scheduler::new(cfg).unwrap();
+        s.on_omni(0.0, &frame(&[4, 5], vec![classified(4, ObjectClass::Pedestrian), classified(5, ObjectClass::Pedestrian)]));
+        assert!(matches!(s.job(), Job::Follow { track_id: 4, .. }));
+        let ev = s.drop_follow_target(4, 1.0, "moved like a car");
+        assert!(matches!(ev[0], ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 4, reason: "moved like a car", .. }), "{ev:?}");
+        assert!(matches!(s.job(), Job::Follow { track_id: 5, .. }), "the next candidate");
+        // Once 5 is gone, 4 (still live, still labelled pedestrian) is not taken back.
+        s.on_omni(2.0, &frame(&[4], Vec::new()));
+        assert_eq!(s.job(), Job::Idle);
+        // Dropping a track that is not followed only excludes it.
+        assert!(s.drop_follow_target(9, 3.0, "x").is_empty());
     }
 
     #[test]
