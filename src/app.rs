@@ -1203,13 +1203,13 @@ impl PtzActor<'_> {
                 }
                 self.skipped.push_back(e.clone());
             }
-            self.activity(HubEvent::Schedule { event: e });
+            self.send_activity(HubEvent::Schedule { event: e });
         }
         self.activity_out.send_replace(Arc::new(self.activity.clone()));
     }
 
     /// Sends an activity event to the SSE clients and keeps it in the log (published by the caller).
-    fn activity(&mut self, e: HubEvent) {
+    fn send_activity(&mut self, e: HubEvent) {
         self.activity.push(&e);
         let _ = self.events.send(e);
     }
@@ -1262,7 +1262,7 @@ impl PtzActor<'_> {
                 }
             }
         }
-        self.activity(HubEvent::Command { t_s: t, command: c });
+        self.send_activity(HubEvent::Command { t_s: t, command: c });
         self.activity_out.send_replace(Arc::new(self.activity.clone()));
         self.status = self.call(|d| d.status()).ok();
         Ok(self.publish())

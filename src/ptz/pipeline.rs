@@ -20,7 +20,9 @@
 //!   travel time of the remaining gap ([`DelayEstimator::follow_horizon_s`]), not to the
 //!   settle time of a move from rest. The track velocity is smoothed over the job (the Kalman
 //!   velocity of a walking blob jitters frame to frame and the lead multiplies it), and the
-//!   zoom changes only outside a hysteresis band (the omni box area is noisy).
+//!   zoom changes only outside a hysteresis band (the omni box area is noisy). A followed
+//!   pedestrian whose track moves on the ground like a vehicle has switched objects: the follow
+//!   ends (`follow_pedestrian_max_speed_m_s`).
 //! - **idle**: go home once.
 //!
 //! Why followed targets were off-centre (measured with `eval --follow-trace`, seed 201, 120 s,
@@ -151,6 +153,7 @@ pub struct PtzLoopConfig {
     /// 0.718 / 0.780 without the check, 0.741 / 0.816 / 0.847 / 0.876 with it (7 m/s, 16
     /// frames); 4 m/s over 8 frames in a row also ended follows of walkers.
     pub follow_pedestrian_max_speed_m_s: f64,
+    /// Omni frames of that median (a 0.64 s window at 25 fps).
     pub follow_speed_window: usize,
     /// A classify job also ends when its object, predicted (LUT) inside the still, warmed-up view,
     /// has had no blob there for this many consecutive frames: a spurious omni track (a ghost, a

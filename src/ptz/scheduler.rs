@@ -15,7 +15,8 @@
 //!   classify job is pending, and is resumed afterwards if its target is still valid.
 //!
 //! In both, the follow job keeps its first target while that track lives and keeps the target
-//! class, then takes the next candidate (oldest first) or the camera goes home.
+//! class (and the PTZ loop finds its label valid: [`Scheduler::drop_follow_target`]), then takes
+//! the next candidate (oldest first) or the camera goes home.
 
 use crate::class::ObjectClass;
 use crate::omni::pipeline::{OmniEvent, OmniFrame};
