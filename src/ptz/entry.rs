@@ -100,6 +100,22 @@ pub fn view_half_angles(hfov_1x_deg: f64, zoom: f64, w: f64, h: f64) -> (f64, f6
     (t.atan().to_degrees(), (t * h / w).atan().to_degrees())
 }
 
+/// The largest zoom at which a target `err_h_deg` right/left and `err_v_deg` above/below the
+/// view's centre still lies within `share` of the half view on both axes, for a view whose half
+/// angles at 1x are `half_1x_deg`; at least 1. A camera still slewing onto its target zooms no
+/// further than that, so it arrives wide and the target is in view through the overshoot.
+pub fn zoom_to_hold(err_h_deg: f64, err_v_deg: f64, half_1x_deg: (f64, f64), share: f64) -> f64 {
+    let cap = |err: f64, half: f64| {
+        let e = (err.abs() / share).min(89.0);
+        if e < 1e-6 {
+            f64::INFINITY
+        } else {
+            half.to_radians().tan() / e.to_radians().tan()
+        }
+    };
+    cap(err_h_deg, half_1x_deg.0).min(cap(err_v_deg, half_1x_deg.1)).max(1.0)
+}
+
 /// The zoom at which an object `height_deg` tall fills `fill` of the frame height, for a view
 /// `half_v_1x_deg` high (half angle) at 1x; infinite for an object of unknown (0) height.
 pub fn zoom_to_fill(height_deg: f64, fill: f64, half_v_1x_deg: f64) -> f64 {
@@ -300,6 +316,20 @@ mod tests {
         }
         let y = crossing.expect("the object crosses the view");
         assert!(y.abs() < 0.05, "crosses at {y} of the half height");
+    }
+
+    #[test]
+    fn zoom_to_hold_keeps_the_target_inside_the_share_of_the_view() {
+        let half = view_half_angles(55.0, 1.0, 1024.0, 768.0);
+        // 2° off in pan, inside the middle 0.35 of the half view: the half view at that zoom is
+        // 2 / 0.35 = 5.71°.
+        let z = zoom_to_hold(2.0, 0.0, half, 0.35);
+        let (h, _) = view_half_angles(55.0, z, 1024.0, 768.0);
+        assert!((h - 2.0 / 0.35).abs() < 1e-9, "{h}");
+        // The tighter axis decides; far off, 1x; centred, no cap.
+        assert!(zoom_to_hold(2.0, 2.0, half, 0.35) < z);
+        assert_eq!(zoom_to_hold(40.0, 0.0, half, 0.35), 1.0);
+        assert_eq!(zoom_to_hold(0.0, 0.0, half, 0.35), f64::INFINITY);
     }
 
     #[test]

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod entry;
+pub mod follow_guard;
 pub mod foreground;
 pub mod scheduler;
 pub mod pipeline;

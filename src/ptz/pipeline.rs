@@ -21,8 +21,8 @@
 //!   settle time of a move from rest. The track velocity is smoothed over the job (the Kalman
 //!   velocity of a walking blob jitters frame to frame and the lead multiplies it), and the
 //!   zoom changes only outside a hysteresis band (the omni box area is noisy). A followed
-//!   pedestrian whose track moves on the ground like a vehicle has switched objects: the follow
-//!   ends (`follow_pedestrian_max_speed_m_s`).
+//!   pedestrian whose track moves on the ground like a vehicle, or a track that turns round,
+//!   has switched objects: the follow ends ([`crate::ptz::follow_guard`]).
 //! - **idle**: go home once.
 //!
 //! Why followed targets were off-centre (measured with `eval --follow-trace`, seed 201, 120 s,
@@ -54,11 +54,12 @@ use crate::mapping::lead::{DelayEstimator, LeadMode};
 use crate::mapping::lut::{Lookup, Lut};
 use crate::mapping::zoom::ZoomLaw;
 use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
-use crate::ptz::entry::{entry_aim, view_half_angles, zoom_to_fill, GroundTrack};
+use crate::ptz::entry::{direction_of, entry_aim, view_half_angles, zoom_to_fill, zoom_to_hold, GroundTrack};
+use crate::ptz::follow_guard::{FollowGuard, FollowGuardConfig};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
 use serde::Serialize;
-use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
 
 /// Errors that stop the PTZ loop (driver errors do not: see the module docs).
@@ -137,6 +138,12 @@ pub struct PtzLoopConfig {
     /// The follow zoom changes only when the zoom law's value differs from the held one by more
     /// than this fraction (the omni box area is noisy; every zoom change costs sharpness).
     pub follow_zoom_hysteresis: f64,
+    /// While following, the commanded zoom is capped where the target's current direction
+    /// (LUT) would leave this share (0, 1] of the half view ([`zoom_to_hold`]): a camera slewing
+    /// onto a new target arrives wide and zooms in as it centres, instead of arriving zoomed
+    /// and losing the target in the overshoot. `None`: the zoom law from the first command.
+    /// Measured in the README.
+    pub follow_acquire_share: Option<f64>,
     /// Height of the PTZ above the ground, metres: turns the LUT's ground track (in camera
     /// heights) into metres per second for `follow_pedestrian_max_speed_m_s`. `None`: unknown,
     /// that check is off.
@@ -155,6 +162,20 @@ pub struct PtzLoopConfig {
     pub follow_pedestrian_max_speed_m_s: f64,
     /// Omni frames of that median (a 0.64 s window at 25 fps).
     pub follow_speed_window: usize,
+    /// A followed track whose mean velocity over the last `follow_reversal_window` omni frames
+    /// points back against its mean over the `follow_reversal_history` frames before (cosine
+    /// below `follow_reversal_cos`, both means at least `follow_reversal_min_speed_px` omni px
+    /// per frame) has turned round: the tracker handed it to an object coming the other way
+    /// (two walkers meeting head-on). The follow ends and that track is not followed again.
+    /// 0 (window): off. Chosen offline on the follow traces of seeds 201–204 (`eval --seconds
+    /// 120 --target-class pedestrian --follow-trace`): 12 / 24 frames, −0.3, 0.3 px/frame cut
+    /// 6 of 31 follows, 5 of them after a switch; 0.5 px/frame missed most switches, 8
+    /// recent frames cut a far walker whose 0.3 px/frame velocity is mostly noise. Measured
+    /// end to end in the README.
+    pub follow_reversal_window: usize,
+    pub follow_reversal_history: usize,
+    pub follow_reversal_cos: f64,
+    pub follow_reversal_min_speed_px: f64,
     /// A classify job also ends when its object, predicted (LUT) inside the still, warmed-up view,
     /// has had no blob there for this many consecutive frames: a spurious omni track (a ghost, a
     /// fragment) has no object to show, and waiting out `classify_max_s` kept the camera from the
@@ -212,9 +233,14 @@ impl Default for PtzLoopConfig {
             follow_command_interval_s: 0.08,
             follow_velocity_smoothing: 0.3,
             follow_zoom_hysteresis: 0.25,
+            follow_acquire_share: Some(0.35),
             mount_height_m: None,
             follow_pedestrian_max_speed_m_s: 7.0,
             follow_speed_window: 16,
+            follow_reversal_window: 12,
+            follow_reversal_history: 24,
+            follow_reversal_cos: -0.3,
+            follow_reversal_min_speed_px: 0.3,
             classify_unseen_frames: 20,
             min_votes: 5,
             blob_gone_frames: 3,
@@ -249,6 +275,9 @@ impl PtzLoopConfig {
         if !(self.follow_zoom_hysteresis.is_finite() && self.follow_zoom_hysteresis >= 0.0) {
             return bad("follow_zoom_hysteresis", "must be ≥ 0");
         }
+        if self.follow_acquire_share.is_some_and(|s| !(s > 0.0 && s <= 1.0)) {
+            return bad("follow_acquire_share", "must be in (0, 1]");
+        }
         if self.classify_entry_margin_s.is_some_and(|m| !(m.is_finite() && m >= 0.0)) {
             return bad("classify_entry_margin_s", "must be finite and ≥ 0");
         }
@@ -266,6 +295,15 @@ impl PtzLoopConfig {
         }
         if self.follow_speed_window == 0 {
             return bad("follow_speed_window", "must be ≥ 1");
+        }
+        if self.follow_reversal_window > 0 && self.follow_reversal_history == 0 {
+            return bad("follow_reversal_history", "must be ≥ 1 when follow_reversal_window is on");
+        }
+        if !(self.follow_reversal_cos >= -1.0 && self.follow_reversal_cos <= 1.0) {
+            return bad("follow_reversal_cos", "must be in [−1, 1]");
+        }
+        if !(self.follow_reversal_min_speed_px.is_finite() && self.follow_reversal_min_speed_px >= 0.0) {
+            return bad("follow_reversal_min_speed_px", "must be finite and ≥ 0");
         }
         if self.vote_retention == Some(0) {
             return bad("vote_retention", "must keep at least one track");
@@ -401,9 +439,8 @@ pub struct PtzPipeline<'m> {
     job_votes: u32,
     /// Consecutive still frames of the classify job with its object predicted in view and no blob.
     unseen_in_view: u32,
-    /// Ground speeds (m/s) of the followed track over its last omni frames, and its id.
-    follow_speeds: VecDeque<f64>,
-    speeds_of: Option<u64>,
+    /// Whether the followed track is still on its object (speed, heading).
+    guard: FollowGuard,
     votes: BTreeMap<u64, PtzVotes>,
     /// Tracks that entered the classification region and are still live: any of them crossing
     /// the still view is classified, not only the job's.
@@ -447,8 +484,7 @@ impl<'m> PtzPipeline<'m> {
             blob_gone: 0,
             job_votes: 0,
             unseen_in_view: 0,
-            follow_speeds: VecDeque::new(),
-            speeds_of: None,
+            guard: FollowGuard::default(),
             votes: BTreeMap::new(),
             entered: BTreeSet::new(),
             last_seen: BTreeMap::new(),
@@ -536,7 +572,7 @@ impl<'m> PtzPipeline<'m> {
         }
         self.was_moving = moving;
         self.pose = pose;
-        self.check_follow_label(t_s, omni);
+        self.check_follow_identity(t_s, omni);
         self.steer(t_s, omni, driver, (frame.width as f64, frame.height as f64));
         // Foreground and classification on still frames of a classify or follow job.
         self.frame += 1;
@@ -648,6 +684,18 @@ impl<'m> PtzPipeline<'m> {
             keep_newest(&mut self.votes, cap);
             keep_newest(&mut self.omni_class, cap);
             keep_newest(&mut self.decided, cap);
+        }
+        if self.sched.config().follow_nearest_first && self.sched.config().target_class.is_some() {
+            let from = self.pose.unwrap_or(self.cfg.home);
+            let slews = omni
+                .tracks
+                .iter()
+                .filter_map(|t| match self.lut.lookup(t.centroid) {
+                    Lookup::Reachable { pan_deg, tilt_deg, .. } => Some((t.id, angle_diff_deg(pan_deg, from.pan_deg).abs().max((tilt_deg - from.tilt_deg).abs()))),
+                    Lookup::Unreachable => None,
+                })
+                .collect();
+            self.sched.set_slew_deg(slews);
         }
         let before = self.job_seen;
         let ev = self.sched.on_omni(t_s, omni);
@@ -849,34 +897,35 @@ impl<'m> PtzPipeline<'m> {
         warmup_s + ((half_fov + half_obj) / omega).min(self.cfg.classify_entry_max_s)
     }
 
-    /// Ends a pedestrian follow whose track moves faster than a pedestrian can
-    /// (`follow_pedestrian_max_speed_m_s`): the omni track has switched to a vehicle.
-    fn check_follow_label(&mut self, t_s: f64, omni: &OmniFrame) {
-        let max = self.cfg.follow_pedestrian_max_speed_m_s;
-        let pedestrian = self.sched.config().target_class == Some(ObjectClass::Pedestrian);
-        let (Job::Follow { track_id, .. }, Some(height_m), true) = (self.sched.job(), self.cfg.mount_height_m, max > 0.0 && pedestrian) else {
-            return;
-        };
-        if self.speeds_of != Some(track_id) {
-            self.speeds_of = Some(track_id);
-            self.follow_speeds.clear();
-        }
+    /// Ends a follow whose track has left its object ([`crate::ptz::follow_guard`]): a
+    /// pedestrian track at vehicle speed (`follow_pedestrian_max_speed_m_s`, needs
+    /// `mount_height_m`), or a track that turned round (`follow_reversal_*`).
+    fn check_follow_identity(&mut self, t_s: f64, omni: &OmniFrame) {
+        let Job::Follow { track_id, .. } = self.sched.job() else { return };
         let Some(tr) = omni.tracks.iter().find(|t| t.id == track_id) else { return };
-        let Some(g) = GroundTrack::of(self.lut, tr, self.cfg.fps) else { return };
-        if self.follow_speeds.len() == self.cfg.follow_speed_window {
-            self.follow_speeds.pop_front();
-        }
-        self.follow_speeds.push_back(g.vel[0].hypot(g.vel[1]) * height_m);
-        if self.follow_speeds.len() == self.cfg.follow_speed_window && median(&self.follow_speeds) > max {
-            self.follow_speeds.clear();
-            let ev = self.sched.drop_follow_target(track_id, t_s, "the track moves faster than a pedestrian: it switched to another object");
+        let pedestrian = self.sched.config().target_class == Some(ObjectClass::Pedestrian);
+        let ground_speed = match (pedestrian, self.cfg.mount_height_m) {
+            (true, Some(height_m)) => GroundTrack::of(self.lut, tr, self.cfg.fps).map(|g| g.vel[0].hypot(g.vel[1]) * height_m),
+            _ => None,
+        };
+        let c = &self.cfg;
+        let guard_cfg = FollowGuardConfig {
+            pedestrian_max_speed_m_s: c.follow_pedestrian_max_speed_m_s,
+            speed_window: c.follow_speed_window,
+            reversal_window: c.follow_reversal_window,
+            reversal_history: c.follow_reversal_history,
+            reversal_cos: c.follow_reversal_cos,
+            reversal_min_speed_px: c.follow_reversal_min_speed_px,
+        };
+        if let Some(switched) = self.guard.observe(&guard_cfg, track_id, pedestrian, tr.velocity, ground_speed) {
+            let ev = self.sched.drop_follow_target(track_id, t_s, switched.reason());
             self.push_schedule(ev);
         }
     }
 
     /// The follow job's steering (module docs): smoothed velocity, held zoom, a command every
     /// `follow_command_interval_s` to the lead's prediction.
-    fn steer_follow(&mut self, t_s: f64, job: Job, tr: &OmniTrack, driver: &mut dyn PtzDriver) {
+    fn steer_follow(&mut self, t_s: f64, job: Job, tr: &OmniTrack, driver: &mut dyn PtzDriver, size: (f64, f64)) {
         let law = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).clamp(1.0, self.cfg.zoom_max);
         let mut aim = match self.follow.filter(|f| f.job == job) {
             Some(f) => f,
@@ -895,8 +944,13 @@ impl<'m> PtzPipeline<'m> {
         if t_s - aim.last_cmd_s < self.cfg.follow_command_interval_s - 1e-6 {
             return;
         }
-        let p = self.aim_point(tr, aim.velocity, aim.zoom, true);
-        let Some(pose) = self.pose_for(p, aim.zoom).or_else(|| self.pose_for(tr.centroid, aim.zoom)) else { return };
+        let zoom = if self.cfg.follow_zoom { self.acquire_zoom(tr, aim.zoom, size) } else { aim.zoom };
+        let on_ground = match self.cfg.lead {
+            LeadMode::Delay { .. } => self.follow_lead_on_ground(tr, aim.velocity, zoom),
+            _ => None,
+        };
+        let pose = on_ground.or_else(|| self.pose_for(self.aim_point(tr, aim.velocity, zoom, true), zoom));
+        let Some(pose) = pose.or_else(|| self.pose_for(tr.centroid, zoom)) else { return };
         if self.command(t_s, pose, driver) {
             self.aimed_for = Some(job);
             self.went_home = false;
@@ -904,6 +958,42 @@ impl<'m> PtzPipeline<'m> {
                 f.last_cmd_s = t_s;
             }
         }
+    }
+
+    /// The delay-aware follow aim, predicted on the ground ([`GroundTrack`], with the follow's
+    /// smoothed velocity) to now + [`DelayEstimator::follow_horizon_s`] of the slew, iterated to
+    /// its fixed point like [`LeadMode::aim`]. A linear prediction in omni pixels — what the
+    /// paper's one-frame lead can afford — is wrong over the second a long slew takes: near the
+    /// omni camera a straight path is a curve in the fisheye image, and the aim ran up to 18°
+    /// ahead of a walker, then fell back as the camera closed in, and the camera overshot.
+    /// `None` when the track has no ground point (the caller falls back to [`Self::aim_point`]).
+    fn follow_lead_on_ground(&self, tr: &OmniTrack, velocity: Point2, zoom: f64) -> Option<PtzPose> {
+        let g = GroundTrack::of(self.lut, &OmniTrack { velocity, ..*tr }, self.cfg.fps)?;
+        let from = self.pose.unwrap_or(self.cfg.home);
+        let (mut pan, mut tilt) = direction_of(g.pos);
+        for _ in 0..12 {
+            let slew = angle_diff_deg(pan, from.pan_deg).abs().max((tilt - from.tilt_deg).abs());
+            let (p, t) = direction_of(g.at(self.delay.follow_horizon_s(slew)));
+            let moved = angle_diff_deg(p, pan).abs().max((t - tilt).abs());
+            (pan, tilt) = (p, t);
+            if moved < 0.01 {
+                break;
+            }
+        }
+        Some(PtzPose::new(pan, tilt, zoom.clamp(1.0, self.cfg.zoom_max)))
+    }
+
+    /// The follow zoom `wanted`, capped while the camera is still off its target
+    /// (`follow_acquire_share`): the error is the angle from the camera's current direction to
+    /// the target's (LUT), across the view (pan scaled by the cosine of the tilt) and along it.
+    fn acquire_zoom(&self, tr: &OmniTrack, wanted: f64, (w, h): (f64, f64)) -> f64 {
+        let (Some(share), Some(pose), Lookup::Reachable { pan_deg, tilt_deg, .. }) = (self.cfg.follow_acquire_share, self.pose, self.lut.lookup(tr.centroid)) else {
+            return wanted;
+        };
+        let err_h = angle_diff_deg(pan_deg, pose.pan_deg) * pose.tilt_deg.to_radians().cos();
+        let err_v = tilt_deg - pose.tilt_deg;
+        let half_1x = view_half_angles(self.cfg.hfov_1x_deg, 1.0, w, h);
+        wanted.min(zoom_to_hold(err_h, err_v, half_1x, share))
     }
 
     /// Whether a classify job can keep the current still view: the object's predicted ground path
@@ -1014,17 +1104,10 @@ impl<'m> PtzPipeline<'m> {
                     }
                 }
             }
-            (Job::Follow { .. }, Some(tr)) => self.steer_follow(t_s, job, tr, driver),
+            (Job::Follow { .. }, Some(tr)) => self.steer_follow(t_s, job, tr, driver, (w, h)),
             _ => {}
         }
     }
-}
-
-/// Median of a non-empty window (the upper one of an even count).
-fn median(v: &VecDeque<f64>) -> f64 {
-    let mut s: Vec<f64> = v.iter().copied().collect();
-    s.sort_unstable_by(f64::total_cmp);
-    s[s.len() / 2]
 }
 
 /// Drops the oldest tracks (smallest ids: ids grow) of `map` beyond `cap`.
@@ -1174,9 +1257,9 @@ mod follow_tests {
         (0.4 * (p.x - 264.0), -30.0 - 0.1 * (p.y - 240.0))
     }
 
-    /// Counts the commands the loop sends.
-    struct Counting(SimPtzDriver, u32);
-    impl PtzDriver for Counting {
+    /// Records every pose the loop commands.
+    struct Recording(SimPtzDriver, Vec<PtzPose>);
+    impl PtzDriver for Recording {
         fn name(&self) -> &str {
             self.0.name()
         }
@@ -1184,7 +1267,7 @@ mod follow_tests {
             self.0.limits()
         }
         fn move_absolute(&mut self, target: PtzPose) -> Result<(), DriverError> {
-            self.1 += 1;
+            self.1.push(target);
             self.0.move_absolute(target)
         }
         fn stop(&mut self) -> Result<(), DriverError> {
@@ -1217,7 +1300,7 @@ mod follow_tests {
         cfg.scheduler.target_class = Some(ObjectClass::Pedestrian);
         let dynamics = PtzDynamics::default();
         let clock = SimClock::new(0.0);
-        let mut driver = Counting(SimPtzDriver::builder(clock.clone()).dynamics(dynamics).home(home).build().unwrap(), 0);
+        let mut driver = Recording(SimPtzDriver::builder(clock.clone()).dynamics(dynamics).home(home).build().unwrap(), Vec::new());
         let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
         let frame = BgrImage::new(64, 48);
         let fps = 25.0;
@@ -1249,11 +1332,11 @@ mod follow_tests {
                 }
             }
             let status = driver.status();
-            let before = driver.1;
+            let before = driver.1.len();
             ptz.process(t, &omni, &frame, status, &mut driver).unwrap();
             if let Job::Follow { .. } = ptz.scheduler().job() {
                 follow_frames += 1;
-                commands_following += driver.1 - before;
+                commands_following += (driver.1.len() - before) as u32;
                 if k >= 150 - 38 {
                     let pose = driver.status().unwrap().pose;
                     errs.push((pose.pan_deg - lut_pose(c).0).abs());
@@ -1317,11 +1400,10 @@ mod follow_tests {
         assert!(delay.steady_err_deg < paper.steady_err_deg && paper.steady_err_deg < none.steady_err_deg, "delay {} paper {} none {}", delay.steady_err_deg, paper.steady_err_deg, none.steady_err_deg);
     }
 
-    /// Follows a pedestrian track for 100 frames on the linear LUT with the PTZ 5 m up: it walks
-    /// at 1 px/frame (1.5 m/s on the ground) and, from `fast_from`, moves at 10 px/frame
-    /// (15 m/s: the omni track took a passing car). Returns the frames followed and the reasons
-    /// the follow jobs finished.
-    fn follow_with_speed(fast_from: Option<u64>) -> (u32, Vec<&'static str>) {
+    /// Follows a pedestrian track for 100 frames on the linear LUT with the PTZ 5 m up, moving
+    /// `vx(k)` px/frame in frame k (1 px/frame is 1.5 m/s on the ground). Returns the frames
+    /// followed and the reasons the follow jobs finished.
+    fn follow_track(vx: impl Fn(u64) -> f64) -> (u32, Vec<&'static str>) {
         let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
         let lut = linear_lut();
         let home = PtzPose::new(0.0, -30.0, 1.0);
@@ -1335,7 +1417,7 @@ mod follow_tests {
         for k in 0..100u64 {
             let t = k as f64 / 25.0;
             clock.set(t);
-            let v = if fast_from.is_some_and(|f| k >= f) { 10.0 } else { 1.0 };
+            let v = vx(k);
             x += v;
             let c = Point2::new(x, 240.0);
             let track = OmniTrack { bbox: Rect::new(c.x - 4.0, c.y - 8.0, 8.0, 16.0), centroid: c, velocity: Point2::new(v, 0.0), ..crate::ptz::scheduler::tests::track(7) };
@@ -1355,13 +1437,66 @@ mod follow_tests {
 
     #[test]
     fn a_pedestrian_track_at_car_speed_is_no_longer_followed() {
-        let (walked, ended) = follow_with_speed(None);
+        let (walked, ended) = follow_track(|_| 1.0);
         assert_eq!((walked, ended.len()), (100, 0), "a walker is followed throughout: {ended:?}");
-        let (followed, ended) = follow_with_speed(Some(40));
+        // From frame 40 at 10 px/frame (15 m/s): the omni track took a passing car.
+        let (followed, ended) = follow_track(|k| if k >= 40 { 10.0 } else { 1.0 });
         // The (upper) median of the last 16 frames passes 7 m/s once 8 of them are fast: on
         // the 8th fast frame, k = 47.
         assert_eq!(followed, 47);
         assert_eq!(ended, ["the track moves faster than a pedestrian: it switched to another object"]);
+    }
+
+    #[test]
+    fn a_track_that_turns_round_is_no_longer_followed() {
+        // From frame 60 the track goes back at the same speed: it took a walker coming the
+        // other way. The recent 12-frame mean slows through zero as it turns and passes the
+        // 0.3 px/frame floor, pointing back, once 8 of its frames do (x = −1/3): k = 67.
+        let (followed, ended) = follow_track(|k| if k >= 60 { -1.0 } else { 1.0 });
+        assert_eq!(followed, 67);
+        assert_eq!(ended, ["the track turned round: it switched to an object coming the other way"]);
+        // A walker who slows to a stop is followed throughout.
+        let (followed, ended) = follow_track(|k| (1.0 - k as f64 / 60.0).max(0.0));
+        assert_eq!((followed, ended.len()), (100, 0), "{ended:?}");
+    }
+
+    /// The zooms commanded while following, with zoom on, a target that stands 46° of pan from
+    /// the camera at the start.
+    fn follow_zooms(acquire_share: Option<f64>) -> Vec<f64> {
+        let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
+        let lut = linear_lut();
+        let home = PtzPose::new(0.0, -30.0, 1.0);
+        let mut cfg = PtzLoopConfig { home, follow_acquire_share: acquire_share, ..Default::default() };
+        cfg.scheduler.target_class = Some(ObjectClass::Pedestrian);
+        let clock = SimClock::new(0.0);
+        let mut driver = Recording(SimPtzDriver::builder(clock.clone()).home(home).build().unwrap(), Vec::new());
+        let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+        let frame = BgrImage::new(64, 48);
+        for k in 0..75u64 {
+            let t = k as f64 / 25.0;
+            clock.set(t);
+            let c = Point2::new(150.0 + 0.5 * k as f64, 240.0);
+            let track = OmniTrack { bbox: Rect::new(c.x - 2.0, c.y - 4.0, 4.0, 8.0), centroid: c, velocity: Point2::new(0.5, 0.0), ..crate::ptz::scheduler::tests::track(7) };
+            let events = if k == 0 { vec![OmniEvent::Classified { track_id: 7, frame: k, class: Some(ObjectClass::Pedestrian), votes: [0, 0, 0, 9] }] } else { Vec::new() };
+            let omni = OmniFrame { frame: k, tracks: vec![track], events };
+            let status = driver.status();
+            ptz.process(t, &omni, &frame, status, &mut driver).unwrap();
+        }
+        driver.1.iter().map(|p| p.zoom).collect()
+    }
+
+    #[test]
+    fn a_follow_slews_wide_and_zooms_in_as_it_centres() {
+        let law = follow_zooms(None);
+        let acquire = follow_zooms(Some(0.35));
+        assert!(law[0] > 2.0, "the zoom law asks for {} from the first command", law[0]);
+        // 46° off, the cap is 1x; once the camera is on the target the law's zoom is reached.
+        assert_eq!(acquire[0], 1.0);
+        let last = *acquire.last().unwrap();
+        assert!((last - law.last().unwrap()).abs() < 1e-9, "{last} vs {law:?}");
+        let first_full = acquire.iter().position(|&z| (z - last).abs() < 1e-9).unwrap();
+        assert!(first_full > 5, "zoomed in only as it centred: {acquire:?}");
+        assert!(acquire.windows(2).take(first_full).all(|w| w[1] >= w[0] - 0.5), "{acquire:?}");
     }
 
     #[test]

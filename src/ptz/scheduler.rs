@@ -16,7 +16,9 @@
 //!
 //! In both, the follow job keeps its first target while that track lives and keeps the target
 //! class (and the PTZ loop finds its label valid: [`Scheduler::drop_follow_target`]), then takes
-//! the next candidate (oldest first) or the camera goes home.
+//! the next candidate or the camera goes home. The next candidate is the one the camera reaches
+//! soonest (`follow_nearest_first`, from the slew angles the PTZ loop reports each frame), else the
+//! oldest; decided classes before provisional ones either way.
 
 use crate::class::ObjectClass;
 use crate::omni::pipeline::{OmniEvent, OmniFrame};
@@ -64,6 +66,11 @@ pub struct SchedulerConfig {
     /// extra frames are the ones where pedestrians cross in the region and the track switches.
     pub follow_early_votes: u32,
     pub follow_early_share: f64,
+    /// Take the follow candidate the camera reaches with the smallest slew
+    /// ([`Scheduler::set_slew_deg`]) rather than the oldest: every slew costs following frames
+    /// off target (latency, travel, overshoot), and a camera sent 140° round loses a second.
+    /// Measured in the README.
+    pub follow_nearest_first: bool,
 }
 
 impl Default for SchedulerConfig {
@@ -78,6 +85,7 @@ impl Default for SchedulerConfig {
             classify_max_queue: 8,
             follow_early_votes: 0,
             follow_early_share: 0.6,
+            follow_nearest_first: true,
         }
     }
 }
@@ -159,6 +167,8 @@ pub struct Scheduler {
     /// Live tracks whose label the PTZ loop found no longer valid ([`Scheduler::drop_follow_target`]):
     /// never followed again.
     rejected: BTreeSet<u64>,
+    /// The camera's slew to each live track, degrees (`follow_nearest_first`).
+    slew_deg: BTreeMap<u64, f64>,
 }
 
 impl Scheduler {
@@ -172,11 +182,18 @@ impl Scheduler {
             follow_order: Vec::new(),
             provisional: BTreeMap::new(),
             rejected: BTreeSet::new(),
+            slew_deg: BTreeMap::new(),
         })
     }
 
     pub fn config(&self) -> &SchedulerConfig {
         &self.cfg
+    }
+
+    /// How far the camera would slew to each live track now (degrees; the PTZ loop computes it
+    /// from the LUT before each omni frame). Tracks without an entry count as farthest.
+    pub fn set_slew_deg(&mut self, slew_deg: BTreeMap<u64, f64>) {
+        self.slew_deg = slew_deg;
     }
     pub fn job(&self) -> Job {
         self.job
@@ -343,13 +360,22 @@ impl Scheduler {
         }
     }
 
-    /// Decided targets first (oldest decision first), then provisional ones (oldest track first).
+    /// Decided targets first, then provisional ones; within each, the smallest slew
+    /// (`follow_nearest_first`) or the oldest (decision, track).
     fn follow_candidate(&self) -> Option<u64> {
         if !self.cfg.follow_enabled {
             return None;
         }
-        let decided = self.follow_order.iter().copied().find(|&id| self.is_target(id));
-        decided.or_else(|| self.provisional.keys().copied().find(|&id| self.is_target(id)))
+        let pick = |ids: &mut dyn Iterator<Item = u64>| -> Option<u64> {
+            let mut targets = ids.filter(|&id| self.is_target(id));
+            if !self.cfg.follow_nearest_first {
+                return targets.next();
+            }
+            let slew = |id: &u64| self.slew_deg.get(id).copied().unwrap_or(f64::INFINITY);
+            // min_by keeps the first (oldest) of equal slews.
+            targets.min_by(|a, b| slew(a).total_cmp(&slew(b)))
+        };
+        pick(&mut self.follow_order.iter().copied()).or_else(|| pick(&mut self.provisional.keys().copied()))
     }
 
     fn next_classify(&mut self, t_s: f64, ev: &mut Vec<ScheduleEvent>) -> Option<u64> {
@@ -430,6 +456,24 @@ pub(crate) mod tests {
 
     fn classified(id: u64, c: ObjectClass) -> OmniEvent {
         OmniEvent::Classified { track_id: id, frame: 0, class: Some(c), votes: [0; 4] }
+    }
+
+    #[test]
+    fn the_next_follow_target_is_the_nearest_one_or_the_oldest() {
+        let run = |nearest: bool| {
+            let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, follow_nearest_first: nearest, ..Default::default() };
+            let mut s = Scheduler::new(cfg).unwrap();
+            s.set_slew_deg(BTreeMap::from([(4, 120.0), (5, 3.0), (6, 40.0)]));
+            let peds = vec![classified(4, ObjectClass::Pedestrian), classified(5, ObjectClass::Pedestrian), classified(6, ObjectClass::Pedestrian)];
+            s.on_omni(0.0, &frame(&[4, 5, 6], peds));
+            let first = s.job().track_id();
+            // The first target's track ends: the next is chosen among the others.
+            let rest: Vec<u64> = [4, 5, 6].into_iter().filter(|&id| Some(id) != first).collect();
+            s.on_omni(0.04, &frame(&rest, vec![]));
+            (first, s.job().track_id())
+        };
+        assert_eq!(run(true), (Some(5), Some(6)));
+        assert_eq!(run(false), (Some(4), Some(5)));
     }
 
     #[test]
