@@ -6,3 +6,4 @@ pub mod follow_guard;
 pub mod foreground;
 pub mod scheduler;
 pub mod pipeline;
+pub mod track_motion;

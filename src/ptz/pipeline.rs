@@ -57,6 +57,7 @@ use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
 use crate::ptz::entry::{direction_of, entry_aim, view_half_angles, zoom_to_fill, zoom_to_hold, GroundTrack};
 use crate::ptz::follow_guard::{FollowGuard, FollowGuardConfig};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
+use crate::ptz::track_motion::TrackMotion;
 use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -135,6 +136,10 @@ pub struct PtzLoopConfig {
     pub follow_command_interval_s: f64,
     /// Weight of each new track velocity in the follow job's running mean (1: no smoothing).
     pub follow_velocity_smoothing: f64,
+    /// The follow's velocity is the median of the track's last this many centroid steps
+    /// ([`crate::ptz::track_motion`]), once it has half as many; 0: the Kalman velocity. The
+    /// Kalman velocity follows every jump of the blob's centroid, and a lead multiplies it.
+    pub follow_velocity_window: usize,
     /// The follow zoom changes only when the zoom law's value differs from the held one by more
     /// than this fraction (the omni box area is noisy; every zoom change costs sharpness).
     pub follow_zoom_hysteresis: f64,
@@ -232,6 +237,7 @@ impl Default for PtzLoopConfig {
             follow_zoom_factor: 0.5,
             follow_command_interval_s: 0.08,
             follow_velocity_smoothing: 0.3,
+            follow_velocity_window: 12,
             follow_zoom_hysteresis: 0.25,
             follow_acquire_share: Some(0.35),
             mount_height_m: None,
@@ -441,6 +447,8 @@ pub struct PtzPipeline<'m> {
     unseen_in_view: u32,
     /// Whether the followed track is still on its object (speed, heading).
     guard: FollowGuard,
+    /// Median centroid steps of every live track (the follow's velocity).
+    motion: TrackMotion,
     votes: BTreeMap<u64, PtzVotes>,
     /// Tracks that entered the classification region and are still live: any of them crossing
     /// the still view is classified, not only the job's.
@@ -485,6 +493,7 @@ impl<'m> PtzPipeline<'m> {
             job_votes: 0,
             unseen_in_view: 0,
             guard: FollowGuard::default(),
+            motion: TrackMotion::new(cfg.follow_velocity_window),
             votes: BTreeMap::new(),
             entered: BTreeSet::new(),
             last_seen: BTreeMap::new(),
@@ -684,6 +693,9 @@ impl<'m> PtzPipeline<'m> {
             keep_newest(&mut self.votes, cap);
             keep_newest(&mut self.omni_class, cap);
             keep_newest(&mut self.decided, cap);
+        }
+        if self.cfg.follow_velocity_window > 0 {
+            self.motion.observe(omni);
         }
         if self.sched.config().follow_nearest_first && self.sched.config().target_class.is_some() {
             let from = self.pose.unwrap_or(self.cfg.home);
@@ -927,16 +939,18 @@ impl<'m> PtzPipeline<'m> {
     /// `follow_command_interval_s` to the lead's prediction.
     fn steer_follow(&mut self, t_s: f64, job: Job, tr: &OmniTrack, driver: &mut dyn PtzDriver, size: (f64, f64)) {
         let law = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).clamp(1.0, self.cfg.zoom_max);
+        let w = self.cfg.follow_velocity_window;
+        let velocity = if w > 0 { self.motion.velocity(tr.id, w.div_ceil(2)) } else { None }.unwrap_or(tr.velocity);
         let mut aim = match self.follow.filter(|f| f.job == job) {
             Some(f) => f,
             None => {
-                // A new target: start from the track's own velocity and the zoom law (or, with
+                // A new target: start from the track's velocity and the zoom law (or, with
                 // zoom off, the current zoom).
                 let zoom = if self.cfg.follow_zoom { law } else { self.pose.map_or(1.0, |p| p.zoom) };
-                FollowAim { job, velocity: tr.velocity, zoom, last_cmd_s: f64::NEG_INFINITY }
+                FollowAim { job, velocity, zoom, last_cmd_s: f64::NEG_INFINITY }
             }
         };
-        aim.smooth(tr.velocity, self.cfg.follow_velocity_smoothing);
+        aim.smooth(velocity, self.cfg.follow_velocity_smoothing);
         if self.cfg.follow_zoom {
             aim.zoom = hold_zoom(aim.zoom, law, self.cfg.follow_zoom_hysteresis);
         }
