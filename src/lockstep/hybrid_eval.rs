@@ -108,6 +108,13 @@ pub struct FollowReport {
     /// each frame's target is the object the track is on in that frame.
     pub identity_switch_frames: u64,
     pub on_target_ratio_current_object: f64,
+    /// How well the camera centres the object its track is on: the lead's own measure, since the
+    /// middle half is wide enough to hide a lead's lag. The mean distance of that object's box
+    /// centre from the frame centre, in half frames (1: the middle of an edge), over the frames
+    /// where the box lies wholly inside the frame (a box cut by an edge has no true centre), and
+    /// how many frames those are.
+    pub centre_offset_current_object: f64,
+    pub centred_frames: u64,
 }
 
 /// Why an object got (or did not get) PTZ votes: what the scheduler did with its track and what
@@ -534,6 +541,7 @@ fn score_follow(objects: &[ObjectOutcome], frames: &[FollowFrame], w: f64, h: f6
     let object_of = follow_targets(objects, frames);
     let (mut on, mut visible, mut unmatched, mut fill) = (0u64, 0u64, 0u64, 0.0);
     let (mut acquiring, mut acquisition, mut switched, mut on_current) = (true, 0u64, 0u64, 0u64);
+    let (mut offset, mut centred) = (0.0, 0u64);
     let mut job = None;
     let mut targets: Vec<u64> = frames.iter().map(|f| f.track).collect();
     targets.sort_unstable();
@@ -551,7 +559,13 @@ fn score_follow(objects: &[ObjectOutcome], frames: &[FollowFrame], w: f64, h: f6
         acquisition += acquiring as u64;
         let current = f.omni_match.or(object);
         switched += (f.omni_match.is_some() && f.omni_match != object) as u64;
-        on_current += current.and_then(|c| f.boxes.iter().find(|(id, _)| *id == c)).is_some_and(|(_, b)| in_middle_half(b, w, h)) as u64;
+        let current_box = current.and_then(|c| f.boxes.iter().find(|(id, _)| *id == c)).map(|&(_, b)| b);
+        on_current += current_box.is_some_and(|b| in_middle_half(&b, w, h)) as u64;
+        if let Some(b) = current_box.filter(|b| b.x > 0.0 && b.y > 0.0 && b.right() < w && b.bottom() < h) {
+            let c = b.center();
+            offset += ((c.x - w / 2.0) / (w / 2.0)).hypot((c.y - h / 2.0) / (h / 2.0));
+            centred += 1;
+        }
         match (object, ptz_box) {
             (None, _) => unmatched += 1,
             (Some(_), Some(b)) => {
@@ -589,6 +603,8 @@ fn score_follow(objects: &[ObjectOutcome], frames: &[FollowFrame], w: f64, h: f6
         on_target_ratio_after_acquisition: ratio(on, n - acquisition),
         identity_switch_frames: switched,
         on_target_ratio_current_object: ratio(on_current, n),
+        centre_offset_current_object: if centred == 0 { 0.0 } else { offset / centred as f64 },
+        centred_frames: centred,
     };
     (report, trace)
 }
@@ -644,5 +660,9 @@ mod tests {
         assert_eq!(trace[6].object, Some(1));
         assert_eq!(trace[7].object, None);
         assert!((r.mean_fill - 0.1).abs() < 1e-12);
+        // Boxes wholly inside: frames 2–6 (frame 0's box touches the right edge, frame 7 has no
+        // current object), centres 0, 0.4, 0.6, 0, 0 half frames off.
+        assert_eq!(r.centred_frames, 5);
+        assert!((r.centre_offset_current_object - 0.2).abs() < 1e-12, "{r:?}");
     }
 }

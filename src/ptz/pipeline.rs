@@ -34,7 +34,11 @@
 //! one the track is scored on; (2) the acquisition slew from home or a classify pose (latency,
 //! then up to 120 °/s, and the zoom), ≈ 0.6 s per job, ≈ 11 % of frames. The lead law matters little for
 //! walkers at the follow zoom (a few frames of lag are inside the middle half) and more for
-//! fast objects and tight zoom.
+//! fast objects and tight zoom. Since then the heading check ([`crate::ptz::follow_guard`]), the
+//! acquisition zoom cap (`follow_acquire_share`), the delay lead predicted on the ground and the
+//! median-step velocity ([`crate::ptz::track_motion`]) took the four-seed mean on target from
+//! 0.820 to 0.890 (README); what is left is the first slew of each follow (≈ 10 % of following
+//! frames) and switches neither check sees (≈ 5 %).
 //!
 //! Votes: every classified frame records the PTZ-only answer (SVM picked by the H/W decider) and
 //! the answers of *both* SVMs, so the hybrid answer (SVM picked by the omni class) can be decided
