@@ -178,7 +178,7 @@ pub struct PtzLoopConfig {
     /// (two walkers meeting head-on). The follow ends and that track is not followed again.
     /// 0 (window): off. Chosen offline on the follow traces of seeds 201–204 (`eval --seconds
     /// 120 --target-class pedestrian --follow-trace`): 12 / 24 frames, −0.3, 0.3 px/frame cut
-    /// 6 of 31 follows, 5 of them after a switch; 0.5 px/frame missed most switches, 8
+    /// 5 of 31 follows, 4 of them within a second of a switch; 0.5 px/frame missed most, 8
     /// recent frames cut a far walker whose 0.3 px/frame velocity is mostly noise. Measured
     /// end to end in the README.
     pub follow_reversal_window: usize,
