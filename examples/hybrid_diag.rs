@@ -41,6 +41,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "follow_speed_window" => c.follow_speed_window = v.parse()?,
         "follow_reversal_window" => c.follow_reversal_window = v.parse()?,
         "follow_velocity_window" => c.follow_velocity_window = v.parse()?,
+        "follow_acquire_share" => c.follow_acquire_share = if v == "off" { None } else { Some(f()?) },
         "follow_reversal_history" => c.follow_reversal_history = v.parse()?,
         "follow_reversal_cos" => c.follow_reversal_cos = f()?,
         "follow_reversal_min_speed_px" => c.follow_reversal_min_speed_px = f()?,

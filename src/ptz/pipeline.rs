@@ -151,7 +151,8 @@ pub struct PtzLoopConfig {
     /// (LUT) would leave this share (0, 1] of the half view ([`zoom_to_hold`]): a camera slewing
     /// onto a new target arrives wide and zooms in as it centres, instead of arriving zoomed
     /// and losing the target in the overshoot. `None`: the zoom law from the first command.
-    /// Measured in the README.
+    /// Pedestrian follow, seeds 201–204 (README): off 0.864 on target, 0.35 0.881; with the
+    /// later follow changes 0.25 / 0.35 / 0.5 give 0.891 / 0.889 / 0.889.
     pub follow_acquire_share: Option<f64>,
     /// Height of the PTZ above the ground, metres: turns the LUT's ground track (in camera
     /// heights) into metres per second for `follow_pedestrian_max_speed_m_s`. `None`: unknown,

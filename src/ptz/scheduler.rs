@@ -195,6 +195,7 @@ impl Scheduler {
     pub fn set_slew_deg(&mut self, slew_deg: BTreeMap<u64, f64>) {
         self.slew_deg = slew_deg;
     }
+
     pub fn job(&self) -> Job {
         self.job
     }
