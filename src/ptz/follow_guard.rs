@@ -94,12 +94,8 @@ impl FollowGuard {
         if self.velocities.len() < recent + older {
             return None;
         }
-        let mean = |it: &mut dyn Iterator<Item = &Point2>, n: usize| {
-            let (sx, sy) = it.fold((0.0, 0.0), |(x, y), p| (x + p.x, y + p.y));
-            Point2::new(sx / n as f64, sy / n as f64)
-        };
-        let old = mean(&mut self.velocities.iter().take(older), older);
-        let new = mean(&mut self.velocities.iter().skip(older), recent);
+        let old = mean(self.velocities.iter().take(older));
+        let new = mean(self.velocities.iter().skip(older));
         let (a, b) = (old.x.hypot(old.y), new.x.hypot(new.y));
         let min = cfg.reversal_min_speed_px;
         if a < min || b < min || a < 1e-9 || b < 1e-9 {
@@ -107,6 +103,12 @@ impl FollowGuard {
         }
         ((old.x * new.x + old.y * new.y) / (a * b) < cfg.reversal_cos).then_some(Switched::Reversed)
     }
+}
+
+/// Mean of a non-empty run of velocities.
+fn mean<'a>(v: impl Iterator<Item = &'a Point2>) -> Point2 {
+    let (sx, sy, n) = v.fold((0.0, 0.0, 0usize), |(x, y, n), p| (x + p.x, y + p.y, n + 1));
+    Point2::new(sx / n.max(1) as f64, sy / n.max(1) as f64)
 }
 
 fn push_bounded<T>(q: &mut VecDeque<T>, v: T, cap: usize) {

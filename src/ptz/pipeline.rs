@@ -450,8 +450,10 @@ pub struct PtzPipeline<'m> {
     job_votes: u32,
     /// Consecutive still frames of the classify job with its object predicted in view and no blob.
     unseen_in_view: u32,
-    /// Whether the followed track is still on its object (speed, heading).
+    /// Whether the followed track is still on its object (speed, heading), and its settings
+    /// (from `cfg`, built once).
     guard: FollowGuard,
+    guard_cfg: FollowGuardConfig,
     /// Median centroid steps of every live track (the follow's velocity).
     motion: TrackMotion,
     votes: BTreeMap<u64, PtzVotes>,
@@ -498,6 +500,14 @@ impl<'m> PtzPipeline<'m> {
             job_votes: 0,
             unseen_in_view: 0,
             guard: FollowGuard::default(),
+            guard_cfg: FollowGuardConfig {
+                pedestrian_max_speed_m_s: cfg.follow_pedestrian_max_speed_m_s,
+                speed_window: cfg.follow_speed_window,
+                reversal_window: cfg.follow_reversal_window,
+                reversal_history: cfg.follow_reversal_history,
+                reversal_cos: cfg.follow_reversal_cos,
+                reversal_min_speed_px: cfg.follow_reversal_min_speed_px,
+            },
             motion: TrackMotion::new(cfg.follow_velocity_window),
             votes: BTreeMap::new(),
             entered: BTreeSet::new(),
@@ -925,16 +935,7 @@ impl<'m> PtzPipeline<'m> {
             (true, Some(height_m)) => GroundTrack::of(self.lut, tr, self.cfg.fps).map(|g| g.vel[0].hypot(g.vel[1]) * height_m),
             _ => None,
         };
-        let c = &self.cfg;
-        let guard_cfg = FollowGuardConfig {
-            pedestrian_max_speed_m_s: c.follow_pedestrian_max_speed_m_s,
-            speed_window: c.follow_speed_window,
-            reversal_window: c.follow_reversal_window,
-            reversal_history: c.follow_reversal_history,
-            reversal_cos: c.follow_reversal_cos,
-            reversal_min_speed_px: c.follow_reversal_min_speed_px,
-        };
-        if let Some(switched) = self.guard.observe(&guard_cfg, track_id, pedestrian, tr.velocity, ground_speed) {
+        if let Some(switched) = self.guard.observe(&self.guard_cfg, track_id, pedestrian, tr.velocity, ground_speed) {
             let ev = self.sched.drop_follow_target(track_id, t_s, switched.reason());
             self.push_schedule(ev);
         }
