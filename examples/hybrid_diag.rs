@@ -37,6 +37,8 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "classify_enabled" => c.scheduler.classify_enabled = v.parse()?,
         "follow_early_votes" => c.scheduler.follow_early_votes = v.parse()?,
         "follow_nearest_first" => c.scheduler.follow_nearest_first = v.parse()?,
+        "follow_handover_s" => c.scheduler.follow_handover_s = f()?,
+        "follow_handover_radius_px" => c.scheduler.follow_handover_radius_px = f()?,
         "follow_pedestrian_max_speed_m_s" => c.follow_pedestrian_max_speed_m_s = f()?,
         "follow_speed_window" => c.follow_speed_window = v.parse()?,
         "follow_reversal_window" => c.follow_reversal_window = v.parse()?,

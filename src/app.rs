@@ -977,9 +977,10 @@ impl PtzActor<'_> {
             return;
         }
         let following = match self.sched().job() {
-            Job::Follow { track_id, .. } if !self.manual_active() => {
+            // One clip per follow: a handover to a new track on the object does not cut it.
+            Job::Follow { track_id, origin_track_id, .. } if !self.manual_active() => {
                 let class = self.tracks.iter().find(|t| t.id == track_id).and_then(|t| t.class);
-                class.or(self.sched().config().target_class).map(|c| (track_id, c))
+                class.or(self.sched().config().target_class).map(|c| (origin_track_id, c))
             }
             _ => None,
         };

@@ -84,6 +84,8 @@ impl ClipEncoder {
 pub struct ClipMeta {
     /// File name of the video, in the same folder.
     pub video: String,
+    /// The omni track the follow began on (a follow handed over to a new track on its object
+    /// stays in one clip under its first track).
     pub track_id: u64,
     /// The followed object's class when the clip started.
     pub class: ObjectClass,

@@ -257,7 +257,8 @@ function renderPtz(p) {
   const badge = $("ptz-mode-badge");
   badge.textContent = p.mode;
   badge.dataset.mode = p.mode;
-  $("ptz-job").textContent = job.track_id !== undefined ? `${job.mode} #${job.track_id} since ${clock(job.since_s)}` : p.manual ? "operator command" : "—";
+  const from = job.origin_track_id !== undefined && job.origin_track_id !== job.track_id ? ` (took over from #${job.origin_track_id})` : "";
+  $("ptz-job").textContent = job.track_id !== undefined ? `${job.mode} #${job.track_id}${from} since ${clock(job.since_s)}` : p.manual ? "operator command" : "—";
   $("ptz-target").innerHTML = p.target_class ? clsTag(p.target_class) : '<span class="dim">none</span>';
   $("ptz-target").dataset.value = p.target_class || "";
   $("ptz-pantilt").textContent = p.pose ? `${fmt(p.pose.pan_deg)}° / ${fmt(p.pose.tilt_deg)}°` : "–";

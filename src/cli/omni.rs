@@ -292,17 +292,17 @@ const LEADS: [&str; 3] = ["paper", "delay", "none"];
 fn write_follow_trace(path: &Path, rows: &[hybridcam::lockstep::hybrid_eval::FollowTraceRow]) -> anyhow::Result<()> {
     use std::fmt::Write as _;
     let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-    let mut s = String::from("t_s,job_s,track,object,box_x,box_y,box_w,box_h,on_target,omni_object,cx,cy,vx,vy,pan,tilt,zoom,moving,cmd_pan,cmd_tilt,cmd_zoom\n");
+    let mut s = String::from("t_s,job_s,track,object,box_x,box_y,box_w,box_h,on_target,omni_object,cx,cy,vx,vy,pan,tilt,zoom,moving,cmd_pan,cmd_tilt,cmd_zoom,origin_track\n");
     for r in rows {
         let b = r.ptz_box;
         let _ = writeln!(
             s,
-            "{:.3},{:.3},{},{},{},{},{},{},{},{},{:.2},{:.2},{:.3},{:.3},{},{},{},{},{},{},{}",
+            "{:.3},{:.3},{},{},{},{},{},{},{},{},{:.2},{:.2},{:.3},{:.3},{},{},{},{},{},{},{},{}",
             r.t_s, r.job_s, r.track, r.object.map_or(String::new(), |o| o.to_string()),
             opt(b.map(|b| b.x)), opt(b.map(|b| b.y)), opt(b.map(|b| b.w)), opt(b.map(|b| b.h)),
             r.on_target as u8, r.omni_object.map_or(String::new(), |o| o.to_string()), r.track_centroid.x, r.track_centroid.y, r.track_velocity.x, r.track_velocity.y,
             opt(r.pose.map(|p| p.pan_deg)), opt(r.pose.map(|p| p.tilt_deg)), opt(r.pose.map(|p| p.zoom)), r.moving as u8,
-            opt(r.target.map(|p| p.pan_deg)), opt(r.target.map(|p| p.tilt_deg)), opt(r.target.map(|p| p.zoom)),
+            opt(r.target.map(|p| p.pan_deg)), opt(r.target.map(|p| p.tilt_deg)), opt(r.target.map(|p| p.zoom)), r.origin_track,
         );
     }
     ensure_parent(path)?;

@@ -97,8 +97,11 @@ pub struct FollowReport {
     pub visible_frames: u64,
     /// Following frames whose track matched no ground-truth object (counted as off target).
     pub unmatched_frames: u64,
-    /// Distinct tracks followed.
+    /// Distinct follows (by the track each began on).
     pub targets: u64,
+    /// Times a follow went on with a new track on its object after its track was lost
+    /// (`follow_handover_s`).
+    pub handovers: u64,
     /// Diagnosis, not the figure above: frames of each follow job before its target was first on
     /// target (the slew from wherever the camera was), and the on-target ratio without them.
     pub acquisition_frames: u64,
@@ -206,6 +209,9 @@ struct FollowFrame {
     t_s: f64,
     since_s: f64,
     track: u64,
+    /// The track the follow began on (differs from `track` after a handover): its object is the
+    /// follow's target.
+    origin: u64,
     boxes: Vec<(u64, Rect)>,
     /// The GT object whose omni box overlaps the followed track's box most this frame.
     omni_match: Option<u64>,
@@ -223,6 +229,8 @@ pub struct FollowTraceRow {
     /// Seconds since this follow job started.
     pub job_s: f64,
     pub track: u64,
+    /// The track the follow began on (the follow's target is its object).
+    pub origin_track: u64,
     /// The scored target object (`None`: unmatched track, a miss).
     pub object: Option<u64>,
     /// Its true PTZ box (`None`: not in the PTZ frame).
@@ -300,7 +308,7 @@ pub fn evaluate_hybrid(
             pixel_of_direction(pose?, pan_deg, tilt_deg, pw, ph, hfov)
         };
         diag.frame(&out, ptz.scheduler().job(), moving, sim, pw, ph, &predicted);
-        if let Job::Follow { track_id, since_s } = ptz.scheduler().job() {
+        if let Job::Follow { track_id, since_s, origin_track_id } = ptz.scheduler().job() {
             let truth = sim.truth();
             let boxes = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();
             let track = omni_out.tracks.iter().find(|t| t.id == track_id);
@@ -312,6 +320,7 @@ pub fn evaluate_hybrid(
                 t_s: sim.time_s(),
                 since_s,
                 track: track_id,
+                origin: origin_track_id,
                 boxes,
                 omni_match,
                 track_centroid: track.map_or_else(|| Point2::new(f64::NAN, f64::NAN), |t| t.centroid),
@@ -543,18 +552,20 @@ fn score_follow(objects: &[ObjectOutcome], frames: &[FollowFrame], w: f64, h: f6
     let (mut acquiring, mut acquisition, mut switched, mut on_current) = (true, 0u64, 0u64, 0u64);
     let (mut offset, mut centred) = (0.0, 0u64);
     let mut job = None;
-    let mut targets: Vec<u64> = frames.iter().map(|f| f.track).collect();
+    let mut handovers = 0u64;
+    let mut targets: Vec<u64> = frames.iter().map(|f| f.origin).collect();
     targets.sort_unstable();
     targets.dedup();
     let mut trace = Vec::with_capacity(frames.len());
     for f in frames {
-        let object = object_of.get(&f.track).copied();
+        let object = object_of.get(&f.origin).copied();
         let ptz_box = object.and_then(|obj| f.boxes.iter().find(|(id, _)| *id == obj).map(|&(_, b)| b));
         let on_target = ptz_box.is_some_and(|b| in_middle_half(&b, w, h));
-        if job != Some((f.track, f.since_s)) {
-            job = Some((f.track, f.since_s));
-            acquiring = true;
+        match job {
+            Some((origin, since, track)) if (origin, since) == (f.origin, f.since_s) => handovers += (track != f.track) as u64,
+            _ => acquiring = true,
         }
+        job = Some((f.origin, f.since_s, f.track));
         acquiring &= !on_target;
         acquisition += acquiring as u64;
         let current = f.omni_match.or(object);
@@ -579,6 +590,7 @@ fn score_follow(objects: &[ObjectOutcome], frames: &[FollowFrame], w: f64, h: f6
             t_s: f.t_s,
             job_s: f.t_s - f.since_s,
             track: f.track,
+            origin_track: f.origin,
             object,
             ptz_box,
             on_target,
@@ -599,6 +611,7 @@ fn score_follow(objects: &[ObjectOutcome], frames: &[FollowFrame], w: f64, h: f6
         visible_frames: visible,
         unmatched_frames: unmatched,
         targets: targets.len() as u64,
+        handovers,
         acquisition_frames: acquisition,
         on_target_ratio_after_acquisition: ratio(on, n - acquisition),
         identity_switch_frames: switched,
@@ -618,6 +631,7 @@ mod tests {
             t_s,
             since_s: 0.0,
             track,
+            origin: track,
             boxes: boxes.iter().map(|&(id, cx)| (id, Rect::new(cx - 10.0, 90.0, 20.0, 20.0))).collect(),
             omni_match,
             track_centroid: Point2::new(0.0, 0.0),
@@ -664,5 +678,23 @@ mod tests {
         // current object), centres 0, 0.4, 0.6, 0, 0 half frames off.
         assert_eq!(r.centred_frames, 5);
         assert!((r.centre_offset_current_object - 0.2).abs() < 1e-12, "{r:?}");
+    }
+
+    #[test]
+    fn a_handed_over_follow_is_scored_against_the_object_it_began_on() {
+        // Omni scoring gave track 10 to object 1 and its successor 13 to object 2.
+        let objects = [1, 2].map(|id| ObjectOutcome { id, class: ObjectClass::Pedestrian, crossed_region: true, track: Some(if id == 1 { 10 } else { 13 }), predicted: Some(ObjectClass::Pedestrian) });
+        let successor = |t_s, omni, boxes: &[(u64, f64)]| FollowFrame { origin: 10, ..frame(t_s, 13, Some(omni), boxes) };
+        let frames = [
+            frame(0.0, 10, Some(1), &[(1, 100.0)]),
+            // The successor is on object 2, which the camera centres: off target, object 1 is
+            // the follow's target.
+            successor(0.04, 2, &[(1, 400.0), (2, 100.0)]),
+            successor(0.08, 1, &[(1, 100.0)]),
+        ];
+        let (r, trace) = score_follow(&objects, &frames, 200.0, 200.0);
+        assert_eq!((r.frames, r.targets, r.handovers, r.acquisition_frames, r.identity_switch_frames), (3, 1, 1, 0, 1), "{r:?}");
+        assert!((r.on_target_ratio - 2.0 / 3.0).abs() < 1e-12, "{r:?}");
+        assert_eq!(trace.iter().map(|t| (t.origin_track, t.object)).collect::<Vec<_>>(), vec![(10, Some(1)); 3]);
     }
 }

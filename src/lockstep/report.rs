@@ -203,6 +203,7 @@ mod tests {
             visible_frames: 90,
             unmatched_frames: 0,
             targets: 2,
+            handovers: 0,
             acquisition_frames: 10,
             on_target_ratio_after_acquisition: on * 100.0 / 90.0,
             identity_switch_frames: 0,

@@ -1429,6 +1429,8 @@ mod follow_tests {
         let home = PtzPose::new(0.0, -30.0, 1.0);
         let mut cfg = PtzLoopConfig { home, follow_zoom: false, mount_height_m: Some(5.0), ..Default::default() };
         cfg.scheduler.target_class = Some(ObjectClass::Pedestrian);
+        // The checks alone: no waiting for a new track on the object (the scheduler's tests).
+        cfg.scheduler.follow_handover_s = 0.0;
         let clock = SimClock::new(0.0);
         let mut driver = SimPtzDriver::builder(clock.clone()).home(home).build().unwrap();
         let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();

@@ -19,9 +19,17 @@
 //! the next candidate or the camera goes home. The next candidate is the one the camera reaches
 //! soonest (`follow_nearest_first`, from the slew angles the PTZ loop reports each frame), else the
 //! oldest; decided classes before provisional ones either way.
+//!
+//! A follow whose track is lost is not over at once: for `follow_handover_s` it waits for a new
+//! confirmed track, born since the lost one's last match, near where the lost one would be, and
+//! goes on with it (same start, same origin track; the successor carries the target class until
+//! its own is decided). The omni tracker loses walkers in merges and gaps and picks them up again
+//! a few frames later; the camera is still on the walker then.
 
 use crate::class::ObjectClass;
+use crate::geom::Point2;
 use crate::omni::pipeline::{OmniEvent, OmniFrame};
+use crate::track::tracker::TrackState;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use thiserror::Error;
@@ -71,6 +79,16 @@ pub struct SchedulerConfig {
     /// off target (latency, travel, overshoot), and a camera sent 140° round loses a second.
     /// Measured in the README.
     pub follow_nearest_first: bool,
+    /// How long a follow whose track was lost waits for a successor track, seconds (0: the
+    /// follow ends with its track). The omni tracker loses a walker's track in a merge or a gap
+    /// and starts a new one on the same walker within a few frames (seeds 201–204: 14 of 15
+    /// follows that ended with "track lost" had a new track on their walker within 0.6 s, the
+    /// walker in view for 20–40 s more); without a handover the camera left it there. 0.5 s
+    /// measured best of 0.5 / 1 / 2 s on those seeds (README).
+    pub follow_handover_s: f64,
+    /// A successor must be a matched, confirmed track within this distance of where the lost
+    /// track would be now (its last matched position moved on by its velocity), omni px.
+    pub follow_handover_radius_px: f64,
 }
 
 impl Default for SchedulerConfig {
@@ -86,6 +104,8 @@ impl Default for SchedulerConfig {
             follow_early_votes: 0,
             follow_early_share: 0.6,
             follow_nearest_first: true,
+            follow_handover_s: 0.5,
+            follow_handover_radius_px: 20.0,
         }
     }
 }
@@ -102,6 +122,12 @@ impl SchedulerConfig {
         if !(self.follow_early_share > 0.5 && self.follow_early_share <= 1.0) {
             return bad("follow_early_share", "must be in (0.5, 1]");
         }
+        if !(self.follow_handover_s.is_finite() && self.follow_handover_s >= 0.0) {
+            return bad("follow_handover_s", "must be ≥ 0");
+        }
+        if !(self.follow_handover_radius_px.is_finite() && self.follow_handover_radius_px > 0.0) {
+            return bad("follow_handover_radius_px", "must be > 0");
+        }
         if self.classify_max_queue == 0 {
             return bad("classify_max_queue", "must be ≥ 1");
         }
@@ -116,7 +142,9 @@ pub enum Job {
     /// Nothing to do: at (or going to) home.
     Idle,
     Classify { track_id: u64, since_s: f64 },
-    Follow { track_id: u64, since_s: f64 },
+    /// `origin_track_id`: the track the follow began on; `track_id` is its successor after a
+    /// handover (`follow_handover_s`), the same object as far as the omni side can tell.
+    Follow { track_id: u64, since_s: f64, origin_track_id: u64 },
 }
 
 impl Job {
@@ -146,6 +174,27 @@ pub enum ScheduleEvent {
     WentHome { t_s: f64 },
 }
 
+/// Where the followed track was last matched to a blob, for finding its successor.
+#[derive(Debug, Clone, Copy)]
+struct LastSeen {
+    track_id: u64,
+    centroid: Point2,
+    /// px per omni frame.
+    velocity: Point2,
+    /// Omni frames since that match.
+    frames_ago: u32,
+    /// The highest track id alive at that match: a successor is a newer track (the tracks
+    /// around the lost one then are the objects it merged with, not it).
+    newest_id: u64,
+}
+
+/// A follow whose track was lost, waiting for a successor (`follow_handover_s`).
+#[derive(Debug, Clone, Copy)]
+struct Handover {
+    lost: LastSeen,
+    lost_s: f64,
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     track_id: u64,
@@ -169,6 +218,12 @@ pub struct Scheduler {
     rejected: BTreeSet<u64>,
     /// The camera's slew to each live track, degrees (`follow_nearest_first`).
     slew_deg: BTreeMap<u64, f64>,
+    /// The followed track's last match (updated every omni frame of a follow).
+    last_seen: Option<LastSeen>,
+    handover: Option<Handover>,
+    /// Tracks that took over a lost follow target: they carry its class until their own is
+    /// decided.
+    successors: BTreeSet<u64>,
 }
 
 impl Scheduler {
@@ -183,6 +238,9 @@ impl Scheduler {
             provisional: BTreeMap::new(),
             rejected: BTreeSet::new(),
             slew_deg: BTreeMap::new(),
+            last_seen: None,
+            handover: None,
+            successors: BTreeSet::new(),
         })
     }
 
@@ -206,10 +264,13 @@ impl Scheduler {
 
     /// Changes the target class (operator action); a follow job on another class ends at once.
     pub fn set_target_class(&mut self, class: Option<ObjectClass>, t_s: f64) -> Vec<ScheduleEvent> {
+        let changed = self.cfg.target_class != class;
         self.cfg.target_class = class;
         let mut ev = Vec::new();
         if let Job::Follow { track_id, .. } = self.job {
-            if !self.is_target(track_id) {
+            // A follow waiting for a successor has no live track to ask: it ends if the class changed.
+            let waiting = self.handover.is_some_and(|h| h.lost.track_id == track_id);
+            if (waiting && changed) || (!waiting && !self.is_target(track_id)) {
                 ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "target class changed" });
                 self.job = Job::Idle;
             }
@@ -244,7 +305,9 @@ impl Scheduler {
 
     /// The followed track no longer carries its label (the PTZ loop saw it behave as no object of
     /// the target class can: it switched to another object): the follow ends, the track is never
-    /// followed again, and the next candidate is taken.
+    /// followed again, and the next candidate is taken. No handover here: a new track near where
+    /// the switched one was before the switch was, on seeds 201–204, mostly another object of
+    /// the same encounter (on target 0.887 → 0.698 with it).
     pub fn drop_follow_target(&mut self, track_id: u64, t_s: f64, reason: &'static str) -> Vec<ScheduleEvent> {
         let mut ev = Vec::new();
         self.rejected.insert(track_id);
@@ -311,7 +374,9 @@ impl Scheduler {
             self.forget(id, t_s, &mut ev);
         }
         self.rejected.retain(|id| live.contains(id));
-        if let Job::Follow { track_id, .. } = self.job {
+        self.successors.retain(|id| live.contains(id));
+        self.hand_over(t_s, frame, &mut ev);
+        if let (Job::Follow { track_id, .. }, None) = (self.job, self.handover) {
             if !self.is_target(track_id) {
                 ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "its class is no longer the target class" });
                 self.job = Job::Idle;
@@ -324,6 +389,7 @@ impl Scheduler {
             }
         }
         self.pick(t_s, &mut ev);
+        self.note_followed(frame);
         ev
     }
 
@@ -341,23 +407,87 @@ impl Scheduler {
                 self.job = Job::Idle;
             }
             Job::Follow { track_id: cur, .. } if cur == track_id => {
-                ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "track lost" });
-                self.job = Job::Idle;
+                if self.handover.is_none() && !self.await_successor(track_id, t_s) {
+                    ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "track lost" });
+                    self.job = Job::Idle;
+                }
             }
             _ => {}
         }
     }
 
     /// Whether `track_id`'s class is the target: its decided omni class or, before that, its
-    /// provisional one.
+    /// provisional one; a successor of a lost follow target ([`Self::hand_over`]) carries the
+    /// target class unless its own decided class is another one.
     fn is_target(&self, track_id: u64) -> bool {
         let Some(target) = self.cfg.target_class else { return false };
         if self.rejected.contains(&track_id) {
             return false;
         }
+        let successor = self.successors.contains(&track_id);
         match self.classes.get(&track_id) {
-            Some(decided) => *decided == Some(target),
-            None => self.provisional.get(&track_id) == Some(&target),
+            Some(Some(decided)) => *decided == target,
+            Some(None) => successor,
+            None => successor || self.provisional.get(&track_id) == Some(&target),
+        }
+    }
+
+    /// Keeps where the followed track was last matched to a blob.
+    fn note_followed(&mut self, frame: &OmniFrame) {
+        let Job::Follow { track_id, .. } = self.job else {
+            self.last_seen = None;
+            return;
+        };
+        let Some(t) = frame.tracks.iter().find(|t| t.id == track_id) else { return };
+        self.last_seen = match (t.state, self.last_seen) {
+            (TrackState::Confirmed, _) => {
+                let newest_id = frame.tracks.iter().map(|t| t.id).max().unwrap_or(track_id);
+                Some(LastSeen { track_id, centroid: t.centroid, velocity: t.velocity, frames_ago: 0, newest_id })
+            }
+            (_, Some(l)) if l.track_id == track_id => Some(LastSeen { frames_ago: l.frames_ago + 1, ..l }),
+            _ => None,
+        };
+    }
+
+    /// Starts waiting for a successor of the lost `track_id` from its last match; false when
+    /// there is nothing to wait from (handover off, or no match of the track seen).
+    fn await_successor(&mut self, track_id: u64, t_s: f64) -> bool {
+        let Some(lost) = self.last_seen.filter(|l| l.track_id == track_id && self.cfg.follow_handover_s > 0.0) else { return false };
+        self.handover = Some(Handover { lost, lost_s: t_s });
+        true
+    }
+
+    /// A follow waiting for a successor of its lost track: the matched confirmed track born
+    /// since the lost one's last match and nearest to where the lost one would be now takes over
+    /// (`follow_handover_radius_px`), keeping the follow's start and origin; none within
+    /// `follow_handover_s` ends the follow.
+    fn hand_over(&mut self, t_s: f64, frame: &OmniFrame, ev: &mut Vec<ScheduleEvent>) {
+        let Some(h) = self.handover.take() else { return };
+        let Job::Follow { track_id: lost_id, since_s, origin_track_id } = self.job else { return };
+        if lost_id != h.lost.track_id {
+            return;
+        }
+        let lost = LastSeen { frames_ago: h.lost.frames_ago + 1, ..h.lost };
+        let ahead = lost.frames_ago as f64;
+        let expected = Point2::new(lost.centroid.x + lost.velocity.x * ahead, lost.centroid.y + lost.velocity.y * ahead);
+        let other_class = |id: u64| matches!(self.classes.get(&id), Some(Some(c)) if Some(*c) != self.cfg.target_class);
+        let successor = frame
+            .tracks
+            .iter()
+            .filter(|t| t.id > lost.newest_id && t.state == TrackState::Confirmed && !self.rejected.contains(&t.id) && !other_class(t.id))
+            .map(|t| (t.id, t.centroid.dist(expected)))
+            .filter(|&(_, d)| d <= self.cfg.follow_handover_radius_px)
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((next, _)) = successor {
+            ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id: lost_id, t_s, reason: "track lost: handed over to a new track on its object" });
+            ev.push(ScheduleEvent::Started { kind: JobKind::Follow, track_id: next, t_s, reason: "took over a lost follow target" });
+            self.successors.insert(next);
+            self.job = Job::Follow { track_id: next, since_s, origin_track_id };
+        } else if t_s - h.lost_s >= self.cfg.follow_handover_s {
+            ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id: lost_id, t_s, reason: "track lost" });
+            self.job = Job::Idle;
+        } else {
+            self.handover = Some(Handover { lost, ..h });
         }
     }
 
@@ -423,7 +553,7 @@ impl Scheduler {
     fn start(&mut self, kind: JobKind, track_id: u64, t_s: f64, reason: &'static str, ev: &mut Vec<ScheduleEvent>) {
         self.job = match kind {
             JobKind::Classify => Job::Classify { track_id, since_s: t_s },
-            JobKind::Follow => Job::Follow { track_id, since_s: t_s },
+            JobKind::Follow => Job::Follow { track_id, since_s: t_s, origin_track_id: track_id },
         };
         ev.push(ScheduleEvent::Started { kind, track_id, t_s, reason });
     }
@@ -462,7 +592,7 @@ pub(crate) mod tests {
     #[test]
     fn the_next_follow_target_is_the_nearest_one_or_the_oldest() {
         let run = |nearest: bool| {
-            let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, follow_nearest_first: nearest, ..Default::default() };
+            let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, follow_nearest_first: nearest, follow_handover_s: 0.0, ..Default::default() };
             let mut s = Scheduler::new(cfg).unwrap();
             s.set_slew_deg(BTreeMap::from([(4, 120.0), (5, 3.0), (6, 40.0)]));
             let peds = vec![classified(4, ObjectClass::Pedestrian), classified(5, ObjectClass::Pedestrian), classified(6, ObjectClass::Pedestrian)];
@@ -479,7 +609,7 @@ pub(crate) mod tests {
 
     #[test]
     fn a_dropped_follow_target_is_not_followed_again_and_the_next_is_taken() {
-        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, ..Default::default() };
+        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, follow_handover_s: 0.0, ..Default::default() };
         let mut s = Scheduler::new(cfg).unwrap();
         s.on_omni(0.0, &frame(&[4, 5], vec![classified(4, ObjectClass::Pedestrian), classified(5, ObjectClass::Pedestrian)]));
         assert!(matches!(s.job(), Job::Follow { track_id: 4, .. }));
@@ -491,6 +621,66 @@ pub(crate) mod tests {
         assert_eq!(s.job(), Job::Idle);
         // Dropping a track that is not followed only excludes it.
         assert!(s.drop_follow_target(9, 3.0, "x").is_empty());
+    }
+
+    /// A confirmed track at omni (x, 100), walking +x at 1 px/frame.
+    fn walker(id: u64, x: f64) -> OmniTrack {
+        OmniTrack::at_box(id, Rect::new(x - 5.0, 95.0, 10.0, 10.0), Point2::new(1.0, 0.0))
+    }
+
+    fn lost(id: u64) -> OmniEvent {
+        OmniEvent::Lost { track_id: id, frame: 0, class: None }
+    }
+
+    fn tracks(t: Vec<OmniTrack>, events: Vec<OmniEvent>) -> OmniFrame {
+        OmniFrame { frame: 0, tracks: t, events }
+    }
+
+    #[test]
+    fn a_new_track_on_a_lost_follow_targets_object_takes_the_follow_over() {
+        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, ..Default::default() };
+        let mut s = Scheduler::new(cfg).unwrap();
+        s.on_omni(0.0, &tracks(vec![walker(4, 100.0), walker(5, 120.0)], vec![classified(4, ObjectClass::Pedestrian)]));
+        s.on_omni(0.04, &tracks(vec![walker(4, 101.0), walker(5, 121.0)], Vec::new()));
+        // 4 is lost (merged with 5, say): the follow waits on it, it does not end.
+        let ev = s.on_omni(0.08, &tracks(vec![walker(5, 122.0)], vec![lost(4)]));
+        assert!(ev.is_empty(), "{ev:?}");
+        assert!(matches!(s.job(), Job::Follow { track_id: 4, .. }));
+        // Track 5, alive when 4 was last seen and close by, is the object 4 merged with, not a
+        // successor; a new track far from where 4 would be is not one either.
+        s.on_omni(0.12, &tracks(vec![walker(5, 123.0), walker(6, 300.0)], Vec::new()));
+        assert!(matches!(s.job(), Job::Follow { track_id: 4, .. }));
+        // A new track near 4's predicted position (101 + 3 frames) takes over; the follow keeps
+        // its start and its origin.
+        let ev = s.on_omni(0.16, &tracks(vec![walker(5, 124.0), walker(6, 301.0), walker(7, 110.0)], Vec::new()));
+        assert!(matches!(ev[0], ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 4, .. }), "{ev:?}");
+        assert!(matches!(ev[1], ScheduleEvent::Started { kind: JobKind::Follow, track_id: 7, .. }), "{ev:?}");
+        assert_eq!(s.job(), Job::Follow { track_id: 7, since_s: 0.0, origin_track_id: 4 });
+        // The successor carries the target class until its own is decided: another class ends it.
+        s.on_omni(0.20, &tracks(vec![walker(7, 111.0)], Vec::new()));
+        assert!(matches!(s.job(), Job::Follow { track_id: 7, .. }));
+        s.on_omni(0.24, &tracks(vec![walker(7, 112.0)], vec![classified(7, ObjectClass::Car)]));
+        assert_eq!(s.job(), Job::Idle);
+    }
+
+    #[test]
+    fn a_lost_follow_target_without_a_successor_ends_after_the_handover_time() {
+        for handover_s in [0.0, 1.0] {
+            let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, follow_handover_s: handover_s, ..Default::default() };
+            let mut s = Scheduler::new(cfg).unwrap();
+            s.on_omni(0.0, &tracks(vec![walker(4, 100.0)], vec![classified(4, ObjectClass::Pedestrian)]));
+            let ev = s.on_omni(0.04, &tracks(Vec::new(), vec![lost(4)]));
+            if handover_s == 0.0 {
+                assert!(matches!(ev[0], ScheduleEvent::Finished { reason: "track lost", .. }), "{ev:?}");
+                continue;
+            }
+            assert!(matches!(s.job(), Job::Follow { track_id: 4, .. }));
+            s.on_omni(0.9, &tracks(Vec::new(), Vec::new()));
+            assert!(matches!(s.job(), Job::Follow { track_id: 4, .. }), "still waiting at 0.86 s");
+            let ev = s.on_omni(1.04, &tracks(Vec::new(), Vec::new()));
+            assert!(matches!(ev[0], ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 4, reason: "track lost", .. }), "{ev:?}");
+            assert_eq!(s.job(), Job::Idle);
+        }
     }
 
     #[test]
@@ -511,7 +701,8 @@ pub(crate) mod tests {
 
     #[test]
     fn follow_first_preempts_classify_and_keeps_its_first_target() {
-        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Car), ..Default::default() };
+        // No handover: a lost target's follow ends at once (handovers have their own tests).
+        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Car), follow_handover_s: 0.0, ..Default::default() };
         let mut s = Scheduler::new(cfg).unwrap();
         s.on_omni(0.0, &frame(&[1, 2, 3], vec![entered(1)]));
         assert!(matches!(s.job(), Job::Classify { track_id: 1, .. }));
