@@ -81,9 +81,9 @@ pub struct SchedulerConfig {
     pub follow_nearest_first: bool,
     /// How long a follow whose track was lost waits for a successor track, seconds (0: the
     /// follow ends with its track). The omni tracker loses a walker's track in a merge or a gap
-    /// and starts a new one on the same walker within a few frames (seeds 201–204: 14 of 15
+    /// and starts a new one on the same walker within a few frames (seeds 201–204: 13 of 15
     /// follows that ended with "track lost" had a new track on their walker within 0.6 s, the
-    /// walker in view for 20–40 s more); without a handover the camera left it there. 0.5 s
+    /// walker in view for up to 48 s more); without a handover the camera left it there. 0.5 s
     /// measured best of 0.5 / 1 / 2 s on those seeds (README).
     pub follow_handover_s: f64,
     /// A successor must be a matched, confirmed track within this distance of where the lost
