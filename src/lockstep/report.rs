@@ -147,14 +147,14 @@ pub fn render_html(page: &EvalReportPage) -> String {
     match page.target_class {
         Some(c) if !page.leads.is_empty() => {
             let _ = write!(out, "<h2>Following {}s ({}) per lead law</h2>", c.name(), if page.follow_zoom { "with zoom" } else { "zoom off" });
-            out.push_str("<p>On target: share of following frames whose target's true centre lies in the middle half of the PTZ frame. After acquisition: without each job's frames before its target was first on target. Per current object: each frame's target is the object the followed track is on in that frame (omni identity switches credited). Fill: target height / frame height. Centre offset: mean distance of the current object's box centre from the frame centre, in half frames, over the frames its box lies wholly inside the frame (the lead's own measure; lower is better).</p>");
+            out.push_str("<p>On target: share of following frames whose target's true centre lies in the middle half of the PTZ frame. After acquisition: without each job's frames before its target was first on target. Per current object: each frame's target is the object the followed track is on in that frame (omni identity switches credited). Fill: target height / frame height. Centre offset: mean distance of the current object's box centre from the frame centre, in half frames, over the frames its box lies wholly inside the frame (the lead's own measure; lower is better). Handovers: a follow whose track was lost went on with a new track on its object; the whole follow is scored against the object it began on.</p>");
             lead_plot(&mut out, &page.leads);
-            out.push_str("<table class=\"follow\"><thead><tr><th>lead</th><th>frames</th><th>on target</th><th>after acquisition</th><th>acquisition frames</th><th>identity-switch frames</th><th>per current object</th><th>centre offset (frames)</th><th>mean fill</th><th>targets</th></tr></thead><tbody>");
+            out.push_str("<table class=\"follow\"><thead><tr><th>lead</th><th>frames</th><th>on target</th><th>after acquisition</th><th>acquisition frames</th><th>identity-switch frames</th><th>per current object</th><th>centre offset (frames)</th><th>mean fill</th><th>follows (handovers)</th></tr></thead><tbody>");
             for r in &page.leads {
                 let f = &r.follow;
                 let _ = write!(
                     out,
-                    "<tr><th>{}</th><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3} ({})</td><td>{:.3}</td><td>{}</td></tr>",
+                    "<tr><th>{}</th><td>{}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{}</td><td>{:.3}</td><td>{:.3} ({})</td><td>{:.3}</td><td>{} ({})</td></tr>",
                     esc(&r.lead),
                     f.frames,
                     f.on_target_ratio,
@@ -165,7 +165,8 @@ pub fn render_html(page: &EvalReportPage) -> String {
                     f.centre_offset_current_object,
                     f.centred_frames,
                     f.mean_fill,
-                    f.targets
+                    f.targets,
+                    f.handovers
                 );
             }
             out.push_str("</tbody></table>");

@@ -20,7 +20,7 @@
 //! soonest (`follow_nearest_first`, from the slew angles the PTZ loop reports each frame), else the
 //! oldest; decided classes before provisional ones either way.
 //!
-//! A follow whose track is lost is not over at once: for `follow_handover_s` it waits for a new
+//! A pedestrian follow whose track is lost is not over at once: for `follow_handover_s` it waits for a new
 //! confirmed track, born since the lost one's last match, near where the lost one would be, and
 //! goes on with it (same start, same origin track; the successor carries the target class until
 //! its own is decided). The omni tracker loses walkers in merges and gaps and picks them up again
@@ -84,7 +84,10 @@ pub struct SchedulerConfig {
     /// and starts a new one on the same walker within a few frames (seeds 201–204: 13 of 15
     /// follows that ended with "track lost" had a new track on their walker within 0.6 s, the
     /// walker in view for up to 48 s more); without a handover the camera left it there. 0.5 s
-    /// measured best of 0.5 / 1 / 2 s on those seeds (README).
+    /// measured best of 0.5 / 1 / 2 s on those seeds (README). Pedestrian targets only: a car
+    /// moves 5–10 px a frame and is lost in merges with the cars of its lane, and following cars
+    /// with handovers lost ten points on target with zoom (seeds 201 / 202: 0.567 / 0.471 →
+    /// 0.469 / 0.420).
     pub follow_handover_s: f64,
     /// A successor must be a matched, confirmed track within this distance of where the lost
     /// track would be now (its last matched position moved on by its velocity), omni px.
@@ -450,9 +453,11 @@ impl Scheduler {
     }
 
     /// Starts waiting for a successor of the lost `track_id` from its last match; false when
-    /// there is nothing to wait from (handover off, or no match of the track seen).
+    /// there is nothing to wait from (handover off, not a pedestrian target, or no match of the
+    /// track seen).
     fn await_successor(&mut self, track_id: u64, t_s: f64) -> bool {
-        let Some(lost) = self.last_seen.filter(|l| l.track_id == track_id && self.cfg.follow_handover_s > 0.0) else { return false };
+        let on = self.cfg.follow_handover_s > 0.0 && self.cfg.target_class == Some(ObjectClass::Pedestrian);
+        let Some(lost) = self.last_seen.filter(|l| l.track_id == track_id && on) else { return false };
         self.handover = Some(Handover { lost, lost_s: t_s });
         true
     }
@@ -665,12 +670,13 @@ pub(crate) mod tests {
 
     #[test]
     fn a_lost_follow_target_without_a_successor_ends_after_the_handover_time() {
-        for handover_s in [0.0, 1.0] {
-            let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, follow_handover_s: handover_s, ..Default::default() };
+        // Handover off, or a car target (no handover for cars): the follow ends with its track.
+        for (class, handover_s) in [(ObjectClass::Pedestrian, 0.0), (ObjectClass::Car, 1.0), (ObjectClass::Pedestrian, 1.0)] {
+            let cfg = SchedulerConfig { target_class: Some(class), classify_enabled: false, follow_handover_s: handover_s, ..Default::default() };
             let mut s = Scheduler::new(cfg).unwrap();
-            s.on_omni(0.0, &tracks(vec![walker(4, 100.0)], vec![classified(4, ObjectClass::Pedestrian)]));
+            s.on_omni(0.0, &tracks(vec![walker(4, 100.0)], vec![classified(4, class)]));
             let ev = s.on_omni(0.04, &tracks(Vec::new(), vec![lost(4)]));
-            if handover_s == 0.0 {
+            if handover_s == 0.0 || class == ObjectClass::Car {
                 assert!(matches!(ev[0], ScheduleEvent::Finished { reason: "track lost", .. }), "{ev:?}");
                 continue;
             }
