@@ -13,7 +13,9 @@
 //! **Follow** (only with a target class): every PTZ frame while the job is `Follow` counts; the
 //! followed track's object is the one omni scoring matched to it or, for a track omni scoring gave
 //! to no object (a later fragment of an object's track), the object its omni box overlapped in
-//! most of its following frames; tracks on no object count as misses. A frame is *on target* when
+//! most of its following frames; tracks on no object count as misses. A follow handed over to a
+//! new track after its track was lost is scored against the object of the track it began on, so
+//! a handover to the wrong object counts as off target. A frame is *on target* when
 //! that object's true PTZ box centre lies in the middle half of the frame (both axes); the *fill*
 //! is its box height over the frame height, averaged over the frames where it is visible.
 //! Beside that figure, for diagnosis only: the frames of each job before its target was first on

@@ -20,11 +20,11 @@
 //! soonest (`follow_nearest_first`, from the slew angles the PTZ loop reports each frame), else the
 //! oldest; decided classes before provisional ones either way.
 //!
-//! A pedestrian follow whose track is lost is not over at once: for `follow_handover_s` it waits for a new
-//! confirmed track, born since the lost one's last match, near where the lost one would be, and
-//! goes on with it (same start, same origin track; the successor carries the target class until
-//! its own is decided). The omni tracker loses walkers in merges and gaps and picks them up again
-//! a few frames later; the camera is still on the walker then.
+//! A pedestrian follow whose track is lost is not over at once: for `follow_handover_s` it waits
+//! for a new confirmed track, born since the lost one's last match, near where the lost one would
+//! be, and goes on with it (same start, same origin track; the successor carries the target class
+//! until its own is decided). The omni tracker loses walkers in merges and gaps and picks them up
+//! again a few frames later; the camera is still on the walker then.
 
 use crate::class::ObjectClass;
 use crate::geom::Point2;
