@@ -661,6 +661,9 @@ pub(crate) mod tests {
         assert!(matches!(ev[0], ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 4, .. }), "{ev:?}");
         assert!(matches!(ev[1], ScheduleEvent::Started { kind: JobKind::Follow, track_id: 7, .. }), "{ev:?}");
         assert_eq!(s.job(), Job::Follow { track_id: 7, since_s: 0.0, origin_track_id: 4 });
+        // What the dashboard reads ("follow #7 (took over from #4)").
+        let json = serde_json::to_value(s.job()).unwrap();
+        assert_eq!((&json["mode"], &json["track_id"], &json["origin_track_id"]), (&serde_json::json!("follow"), &serde_json::json!(7), &serde_json::json!(4)));
         // The successor carries the target class until its own is decided: another class ends it.
         s.on_omni(0.20, &tracks(vec![walker(7, 111.0)], Vec::new()));
         assert!(matches!(s.job(), Job::Follow { track_id: 7, .. }));
