@@ -718,7 +718,7 @@ impl<'m> PtzPipeline<'m> {
                 .tracks
                 .iter()
                 .filter_map(|t| match self.lut.lookup(t.centroid) {
-                    Lookup::Reachable { pan_deg, tilt_deg, .. } => Some((t.id, angle_diff_deg(pan_deg, from.pan_deg).abs().max((tilt_deg - from.tilt_deg).abs()))),
+                    Lookup::Reachable { pan_deg, tilt_deg, .. } => Some((t.id, slew_deg(from, pan_deg, tilt_deg))),
                     Lookup::Unreachable => None,
                 })
                 .collect();
@@ -881,7 +881,7 @@ impl<'m> PtzPipeline<'m> {
         };
         lead.aim(track.centroid, velocity, track.theta_deg, self.cfg.fps, |p| {
             let d = match self.lut.lookup(p) {
-                Lookup::Reachable { pan_deg, tilt_deg, .. } => angle_diff_deg(pan_deg, from.pan_deg).abs().max((tilt_deg - from.tilt_deg).abs()),
+                Lookup::Reachable { pan_deg, tilt_deg, .. } => slew_deg(from, pan_deg, tilt_deg),
                 Lookup::Unreachable => 0.0,
             };
             if following {
@@ -992,8 +992,7 @@ impl<'m> PtzPipeline<'m> {
         let from = self.pose.unwrap_or(self.cfg.home);
         let (mut pan, mut tilt) = direction_of(g.pos);
         for _ in 0..12 {
-            let slew = angle_diff_deg(pan, from.pan_deg).abs().max((tilt - from.tilt_deg).abs());
-            let (p, t) = direction_of(g.at(self.delay.follow_horizon_s(slew)));
+            let (p, t) = direction_of(g.at(self.delay.follow_horizon_s(slew_deg(from, pan, tilt))));
             let moved = angle_diff_deg(p, pan).abs().max((t - tilt).abs());
             (pan, tilt) = (p, t);
             if moved < 0.01 {
@@ -1051,7 +1050,7 @@ impl<'m> PtzPipeline<'m> {
         let zoom_s = if (zoom - from.zoom).abs() > 0.05 { 0.1 } else { 0.0 };
         let half = view_half_angles(self.cfg.hfov_1x_deg, zoom, w, h);
         let (pan, tilt, _) = entry_aim(&at, half, margin_s, self.cfg.classify_aim_on_path, |p, t| {
-            self.delay.predict_s(angle_diff_deg(p, from.pan_deg).abs().max((t - from.tilt_deg).abs())) + zoom_s
+            self.delay.predict_s(slew_deg(from, p, t)) + zoom_s
         })?;
         Some(PtzPose::new(pan, tilt, zoom.clamp(1.0, self.cfg.zoom_max)))
     }
@@ -1218,7 +1217,13 @@ const RESPONSE_MOTION_DEG: f64 = 0.05;
 
 /// Pan/tilt distance between two poses: the slower axis's travel, degrees.
 fn pose_distance_deg(a: PtzPose, b: PtzPose) -> f64 {
-    angle_diff_deg(a.pan_deg, b.pan_deg).abs().max((a.tilt_deg - b.tilt_deg).abs())
+    slew_deg(b, a.pan_deg, a.tilt_deg)
+}
+
+/// The slew from `from` to the direction (`pan_deg`, `tilt_deg`): the slower axis's travel,
+/// degrees (what the move's settle time depends on).
+fn slew_deg(from: PtzPose, pan_deg: f64, tilt_deg: f64) -> f64 {
+    angle_diff_deg(pan_deg, from.pan_deg).abs().max((tilt_deg - from.tilt_deg).abs())
 }
 
 /// A follow job's aim state: the track velocity's running mean (the Kalman velocity of a walking
