@@ -4,6 +4,7 @@
 //!
 //! `cargo run --release --example hybrid_diag -- SECONDS SEED [MODELS_DIR] [KEY=VALUE…]`
 //! (`loop.NAME=VALUE` PTZ-loop settings, `tracker.share_blobs` / `tracker.box_model` /
+//! `tracker.split_on_reversal` /
 //! `abl.colour` omni switches, anything else a scenario key; `KNN=FILE` in the environment for a
 //! kNN model trained for another background model).
 
@@ -38,6 +39,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "follow_early_votes" => c.scheduler.follow_early_votes = v.parse()?,
         "follow_nearest_first" => c.scheduler.follow_nearest_first = v.parse()?,
         "follow_handover_s" => c.scheduler.follow_handover_s = f()?,
+        "classify_split_successors" => c.scheduler.classify_split_successors = v.parse()?,
         "follow_handover_radius_px" => c.scheduler.follow_handover_radius_px = f()?,
         "follow_pedestrian_max_speed_m_s" => c.follow_pedestrian_max_speed_m_s = f()?,
         "follow_speed_window" => c.follow_speed_window = v.parse()?,
@@ -82,6 +84,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         match t.as_str() {
             "tracker.share_blobs" => omni.tracker.share_blobs = true,
             "tracker.box_model" => omni.tracker.box_model = true,
+            "tracker.split_on_reversal" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::ROAD,
+            "tracker.split_off" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::default(),
             "abl.colour" => omni.abl.colour = true,
             other => return Err(format!("unknown tracker switch {other}").into()),
         }
@@ -105,9 +109,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         r.per_object.iter().filter(|o| o.ptz_frames == 0).count(),
         r.ptz_ms_per_frame
     );
-    if let Some(f) = &r.follow {
-        eprintln!("follow {}", serde_json::to_string(f)?);
-    }
     if let Some(f) = &r.follow {
         eprintln!("follow {}", serde_json::to_string(f)?);
     }

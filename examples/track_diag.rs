@@ -32,6 +32,9 @@ fn covered(a: &Rect, b: &Rect) -> f64 {
 
 #[derive(Default, Debug)]
 struct Counts {
+    splits_on_switch: u64,
+    splits_same_object: u64,
+    splits_unknown: u64,
     gt_boxes: u64,
     gt_one_blob: u64,
     gt_merged: u64,
@@ -113,6 +116,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut last_match: HashMap<u64, (u64, u64)> = HashMap::new(); // gt → (frame, hyp)
     let mut next_det_id = 1u64;
     let mut last_good: HashMap<u64, u64> = HashMap::new();
+    let mut gt_history: HashMap<u64, Vec<Option<u64>>> = HashMap::new();
+    let best_gt = |truth: &hybridcam::sim::truth::FrameTruth, b: &Rect| {
+        truth.objects.iter().filter_map(|o| o.omni_bbox.map(|g| (o.id as u64, g.iou(b)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0)
+    };
     for i in 0..frames {
         sim.render_omni(&mut frame);
         let out = pipeline.process_bgr(&frame)?.clone();
@@ -125,6 +132,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let dets: Vec<Detection> = pipeline.blobs().iter().enumerate().map(|(k, b)| Detection::from_blob(b, k)).collect();
         let su = shadow.update(&dets);
         c.shared_frames += su.tracks.iter().filter(|r| r.shared_detection.is_some()).count() as u64;
+        // Splits (`split_on_reversal`): was the split track on another object before its turn
+        // than the detection it ended on? Before = the object it overlapped most over the frames
+        // ahead of the check's windows.
+        for id in &su.split {
+            let before = gt_history.get(&id.lost).and_then(|h| {
+                let mut n: HashMap<u64, usize> = HashMap::new();
+                for g in h.iter().take(h.len().saturating_sub(36)).flatten() {
+                    *n.entry(*g).or_default() += 1;
+                }
+                n.into_iter().max_by_key(|x| x.1).map(|x| x.0)
+            });
+            let now = su.tracks.iter().find(|t| t.age == 1 && t.detection.is_some()).and_then(|t| best_gt(&truth, &t.bbox));
+            match (before, now) {
+                (Some(a), Some(b)) if a != b => c.splits_on_switch += 1,
+                (Some(_), Some(_)) => c.splits_same_object += 1,
+                _ => c.splits_unknown += 1,
+            }
+        }
+        for t in &su.tracks {
+            let h = gt_history.entry(t.id).or_default();
+            h.push(best_gt(&truth, &t.bbox));
+            if h.len() > 120 {
+                h.remove(0);
+            }
+        }
         let gt: Vec<MotBox> = truth
             .objects
             .iter()

@@ -687,7 +687,7 @@ fn omni_loop(
                 OmniEvent::Lost { track_id, .. } => {
                     truth_of.remove(&track_id);
                 }
-                OmniEvent::EnteredRegion { .. } => {}
+                OmniEvent::EnteredRegion { .. } | OmniEvent::Split { .. } => {}
             }
         }
         if journal_changed {

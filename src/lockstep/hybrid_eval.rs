@@ -158,6 +158,10 @@ pub struct PtzDiagnosis {
     pub votes_on_object: u32,
     pub votes_on_other: u32,
     pub votes_on_nothing: u32,
+    /// Of the votes on another object, those whose blob was on the object the omni track itself
+    /// overlapped most at that moment: the track had switched objects (a tracker error), not
+    /// the PTZ taken the wrong blob.
+    pub votes_on_track_switch: u32,
     /// Zoom of the job's first still frame, and the tallest and widest the object's true box
     /// (clipped to the frame) was over the still frames: a box as tall as the frame is cut off.
     pub still_zoom: Option<f64>,
@@ -309,7 +313,13 @@ pub fn evaluate_hybrid(
             let Lookup::Reachable { pan_deg, tilt_deg, .. } = lut.lookup(t.centroid) else { return None };
             pixel_of_direction(pose?, pan_deg, tilt_deg, pw, ph, hfov)
         };
-        diag.frame(&out, ptz.scheduler().job(), moving, sim, pw, ph, &predicted);
+        let omni_object = |id: u64| {
+            let t = omni_out.tracks.iter().find(|t| t.id == id)?;
+            let truth = sim.truth();
+            let best = truth.objects.iter().filter_map(|o| o.omni_bbox.map(|b| (o.id as u64, b.iou(&t.bbox)))).filter(|x| x.1 > 0.0).max_by(|a, b| a.1.total_cmp(&b.1));
+            best.map(|b| b.0)
+        };
+        diag.frame(&out, ptz.scheduler().job(), moving, sim, pw, ph, &predicted, &omni_object);
         if let Job::Follow { track_id, since_s, origin_track_id } = ptz.scheduler().job() {
             let truth = sim.truth();
             let boxes = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();
@@ -409,8 +419,9 @@ struct Diagnoser {
     views: BTreeMap<u64, Vec<(Option<crate::geom::Point2>, Vec<(u64, bool, Rect)>)>>,
     /// Per track, per still frame: every object's true centre projected into the PTZ frame.
     centres: BTreeMap<u64, Vec<Vec<(u64, (f64, f64))>>>,
-    /// Per track, per vote: the best-matching object (IoU ≥ 0.3) of the voting blob.
-    votes: BTreeMap<u64, Vec<Option<u64>>>,
+    /// Per track, per vote: the best-matching object (IoU ≥ 0.3) of the voting blob, and the
+    /// object the track's omni box overlapped most then.
+    votes: BTreeMap<u64, Vec<(Option<u64>, Option<u64>)>>,
     /// Per track: the zoom of the job's first still frame.
     zooms: BTreeMap<u64, f64>,
     /// Per track, per classified frame: the blob's H/W and its best true match (id, IoU, H/W).
@@ -442,10 +453,13 @@ impl Diagnoser {
         d.first_still_px = cs.and_then(|c| c.first()).and_then(px_of);
         d.last_still_px = cs.and_then(|c| c.last()).and_then(px_of);
         d.still_zoom = self.zooms.get(&track).copied();
-        for m in self.votes.get(&track).into_iter().flatten() {
+        for (m, on) in self.votes.get(&track).into_iter().flatten() {
             match m {
                 Some(id) if *id == object => d.votes_on_object += 1,
-                Some(_) => d.votes_on_other += 1,
+                Some(_) => {
+                    d.votes_on_other += 1;
+                    d.votes_on_track_switch += (m == on) as u32;
+                }
                 None => d.votes_on_nothing += 1,
             }
         }
@@ -472,7 +486,7 @@ impl Diagnoser {
 
     /// One PTZ frame (the simulator's truth is read for the diagnosis only).
     #[allow(clippy::too_many_arguments)]
-    fn frame(&mut self, out: &crate::ptz::pipeline::PtzOutput, job: Job, moving: bool, sim: &Simulator, w: f64, h: f64, predicted: &dyn Fn(u64) -> Option<crate::geom::Point2>) {
+    fn frame(&mut self, out: &crate::ptz::pipeline::PtzOutput, job: Job, moving: bool, sim: &Simulator, w: f64, h: f64, predicted: &dyn Fn(u64) -> Option<crate::geom::Point2>, omni_object: &dyn Fn(u64) -> Option<u64>) {
         use crate::ptz::pipeline::PtzEvent;
         use crate::ptz::scheduler::ScheduleEvent;
         for e in &out.events {
@@ -488,7 +502,7 @@ impl Diagnoser {
             let truth = sim.truth();
             for &(track, blob) in &out.votes_cast {
                 let best = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b.iou(&blob)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1));
-                self.votes.entry(track).or_default().push(best.map(|b| b.0));
+                self.votes.entry(track).or_default().push((best.map(|b| b.0), omni_object(track)));
             }
         }
         let Job::Classify { track_id, .. } = job else { return };

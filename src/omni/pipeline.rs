@@ -148,6 +148,10 @@ pub enum OmniEvent {
     Classified { track_id: u64, frame: u64, class: Option<ObjectClass>, votes: [u32; 4] },
     /// A confirmed track ended; `class` is its decided omni class if it had one.
     Lost { track_id: u64, frame: u64, class: Option<ObjectClass> },
+    /// The tracker split `track_id` because its heading turned round (it had switched to another
+    /// object; `TrackerConfig::split_on_reversal`); `successor` is the new track on the object it
+    /// ended on. Comes before the split track's `Lost`.
+    Split { track_id: u64, frame: u64, successor: Option<u64> },
 }
 
 /// The result of one frame.
@@ -427,6 +431,9 @@ impl<'m> OmniPipeline<'m> {
                 track.votes = slot.vote.votes();
             }
             self.out.tracks.push(track);
+        }
+        for s in &self.update.split {
+            self.out.events.push(OmniEvent::Split { track_id: s.lost, frame, successor: s.successor });
         }
         // Confirmed tracks the tracker dropped this frame: decide if inside, then report the loss.
         for &id in &self.update.lost {

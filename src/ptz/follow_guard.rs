@@ -13,6 +13,7 @@
 //! [`FollowGuard`] keeps the short windows both checks need, per followed track.
 
 use crate::geom::Point2;
+use crate::track::heading::{HeadingCheck, HeadingWindow};
 use std::collections::VecDeque;
 
 /// Settings of the two checks (documented with their measurements on
@@ -59,7 +60,7 @@ impl Switched {
 pub struct FollowGuard {
     track: Option<u64>,
     speeds_m_s: VecDeque<f64>,
-    velocities: VecDeque<Point2>,
+    heading: HeadingWindow,
 }
 
 impl FollowGuard {
@@ -74,7 +75,7 @@ impl FollowGuard {
         let switched = self.too_fast(cfg, pedestrian, ground_speed_m_s).or_else(|| self.reversed(cfg, velocity_px));
         if switched.is_some() {
             self.speeds_m_s.clear();
-            self.velocities.clear();
+            self.heading.clear();
         }
         switched
     }
@@ -86,29 +87,9 @@ impl FollowGuard {
     }
 
     fn reversed(&mut self, cfg: &FollowGuardConfig, v: Point2) -> Option<Switched> {
-        let (recent, older) = (cfg.reversal_window, cfg.reversal_history);
-        if recent == 0 || older == 0 {
-            return None;
-        }
-        push_bounded(&mut self.velocities, v, recent + older);
-        if self.velocities.len() < recent + older {
-            return None;
-        }
-        let old = mean(self.velocities.iter().take(older));
-        let new = mean(self.velocities.iter().skip(older));
-        let (a, b) = (old.x.hypot(old.y), new.x.hypot(new.y));
-        let min = cfg.reversal_min_speed_px;
-        if a < min || b < min || a < 1e-9 || b < 1e-9 {
-            return None;
-        }
-        ((old.x * new.x + old.y * new.y) / (a * b) < cfg.reversal_cos).then_some(Switched::Reversed)
+        let check = HeadingCheck { recent: cfg.reversal_window, older: cfg.reversal_history, cos: cfg.reversal_cos, min_speed_px: cfg.reversal_min_speed_px };
+        self.heading.observe(&check, v).then_some(Switched::Reversed)
     }
-}
-
-/// Mean of a non-empty run of velocities.
-fn mean<'a>(v: impl Iterator<Item = &'a Point2>) -> Point2 {
-    let (sx, sy, n) = v.fold((0.0, 0.0, 0usize), |(x, y, n), p| (x + p.x, y + p.y, n + 1));
-    Point2::new(sx / n.max(1) as f64, sy / n.max(1) as f64)
 }
 
 fn push_bounded<T>(q: &mut VecDeque<T>, v: T, cap: usize) {

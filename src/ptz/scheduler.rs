@@ -92,6 +92,10 @@ pub struct SchedulerConfig {
     /// A successor must be a matched, confirmed track within this distance of where the lost
     /// track would be now (its last matched position moved on by its velocity), omni px.
     pub follow_handover_radius_px: f64,
+    /// Give a classify job to a track the omni tracker started when it split a track at a turn
+    /// (`TrackerConfig::split_on_reversal`). Its object entered the region under another track
+    /// and had its job then; measured in the README.
+    pub classify_split_successors: bool,
 }
 
 impl Default for SchedulerConfig {
@@ -109,6 +113,7 @@ impl Default for SchedulerConfig {
             follow_nearest_first: true,
             follow_handover_s: 0.5,
             follow_handover_radius_px: 20.0,
+            classify_split_successors: false,
         }
     }
 }
@@ -227,6 +232,9 @@ pub struct Scheduler {
     /// Tracks that took over a lost follow target: they carry its class until their own is
     /// decided.
     successors: BTreeSet<u64>,
+    /// Live tracks the omni tracker started when it split a track at a turn (`OmniEvent::Split`):
+    /// on the object the split track had switched to, so never a follow's successor.
+    split_successors: BTreeSet<u64>,
 }
 
 impl Scheduler {
@@ -244,6 +252,7 @@ impl Scheduler {
             last_seen: None,
             handover: None,
             successors: BTreeSet::new(),
+            split_successors: BTreeSet::new(),
         })
     }
 
@@ -338,8 +347,22 @@ impl Scheduler {
     /// Ingests one omni frame (its events and live tracks) at time `t_s`.
     pub fn on_omni(&mut self, t_s: f64, frame: &OmniFrame) -> Vec<ScheduleEvent> {
         let mut ev = Vec::new();
+        // Splits first: a successor confirmed at once (`confirm_hits` 1) enters in the same frame.
+        for e in &frame.events {
+            if let OmniEvent::Split { track_id, successor, .. } = *e {
+                self.split_successors.extend(successor);
+                if matches!(self.job, Job::Follow { track_id: cur, .. } if cur == track_id) {
+                    // Not a lost track to wait for: it had switched objects.
+                    ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "the track turned round: it switched to an object coming the other way" });
+                    self.job = Job::Idle;
+                }
+            }
+        }
         for e in &frame.events {
             match *e {
+                OmniEvent::EnteredRegion { track_id, .. } if self.split_successors.contains(&track_id) && !self.cfg.classify_split_successors => {
+                    ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id, t_s, reason: "a track split off at a turn: its object entered under another track" });
+                }
                 OmniEvent::EnteredRegion { track_id, .. } if self.cfg.classify_enabled => {
                     self.classify_queue.push_back(Pending { track_id, entered_s: t_s });
                     while self.classify_queue.len() > self.cfg.classify_max_queue {
@@ -378,6 +401,7 @@ impl Scheduler {
         }
         self.rejected.retain(|id| live.contains(id));
         self.successors.retain(|id| live.contains(id));
+        self.split_successors.retain(|id| live.contains(id));
         self.hand_over(t_s, frame, &mut ev);
         if let (Job::Follow { track_id, .. }, None) = (self.job, self.handover) {
             if !self.is_target(track_id) {
@@ -479,7 +503,7 @@ impl Scheduler {
         let successor = frame
             .tracks
             .iter()
-            .filter(|t| t.id > lost.newest_id && t.state == TrackState::Confirmed && !self.rejected.contains(&t.id) && !other_class(t.id))
+            .filter(|t| t.id > lost.newest_id && t.state == TrackState::Confirmed && !self.rejected.contains(&t.id) && !self.split_successors.contains(&t.id) && !other_class(t.id))
             .map(|t| (t.id, t.centroid.dist(expected)))
             .filter(|&(_, d)| d <= self.cfg.follow_handover_radius_px)
             .min_by(|a, b| a.1.total_cmp(&b.1));
@@ -669,6 +693,29 @@ pub(crate) mod tests {
         assert!(matches!(s.job(), Job::Follow { track_id: 7, .. }));
         s.on_omni(0.24, &tracks(vec![walker(7, 112.0)], vec![classified(7, ObjectClass::Car)]));
         assert_eq!(s.job(), Job::Idle);
+    }
+
+    #[test]
+    fn a_track_split_at_a_turn_ends_its_follow_and_its_successor_gets_no_job_and_no_follow() {
+        let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), ..Default::default() };
+        let mut s = Scheduler::new(cfg).unwrap();
+        s.on_omni(0.0, &tracks(vec![walker(4, 100.0)], vec![classified(4, ObjectClass::Pedestrian)]));
+        assert!(matches!(s.job(), Job::Follow { track_id: 4, .. }));
+        // The tracker split 4 (it had turned round onto another walker) and started 7 on that
+        // walker, right where 4 was: the follow ends at once, without waiting for a successor.
+        let split = OmniEvent::Split { track_id: 4, frame: 0, successor: Some(7) };
+        let ev = s.on_omni(0.04, &tracks(vec![walker(7, 101.0)], vec![split, lost(4)]));
+        assert!(matches!(ev[0], ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 4, reason: "the track turned round: it switched to an object coming the other way", .. }), "{ev:?}");
+        assert_eq!(s.job(), Job::Idle);
+        // 7 enters the region: its object entered under another track, so no classify job.
+        let ev = s.on_omni(0.08, &tracks(vec![walker(7, 102.0), walker(8, 300.0)], vec![entered(7), entered(8)]));
+        assert!(matches!(ev[0], ScheduleEvent::Skipped { kind: JobKind::Classify, track_id: 7, .. }), "{ev:?}");
+        assert!(matches!(s.job(), Job::Classify { track_id: 8, .. }), "{:?}", s.job());
+        // With `classify_split_successors` it is queued like any other.
+        let cfg = SchedulerConfig { classify_split_successors: true, ..cfg };
+        let mut s = Scheduler::new(cfg).unwrap();
+        s.on_omni(0.0, &tracks(vec![walker(7, 101.0)], vec![OmniEvent::Split { track_id: 4, frame: 0, successor: Some(7) }, entered(7)]));
+        assert!(matches!(s.job(), Job::Classify { track_id: 7, .. }));
     }
 
     #[test]

@@ -2,9 +2,10 @@
 
 pub mod assign;
 pub mod boxmodel;
+pub mod heading;
 pub mod kalman;
 pub mod tracker;
 
 pub use assign::{assign, AssignError, Assignment, Hungarian};
 pub use kalman::{CvNoise, KalmanCv};
-pub use tracker::{Detection, TrackReport, TrackState, Tracker, TrackerConfig, TrackerError, TrackerUpdate};
+pub use tracker::{Detection, TrackReport, TrackSplit, TrackState, Tracker, TrackerConfig, TrackerError, TrackerUpdate};

@@ -42,6 +42,7 @@ use serde::{Deserialize, Serialize};
 
 use super::assign::{Assignment, Hungarian};
 use super::boxmodel::{BoxModel, FitParams};
+use super::heading::{HeadingCheck, HeadingWindow};
 use super::kalman::{CvNoise, KalmanCv};
 use crate::geom::{Point2, Rect};
 use crate::omni::blobs::Blob;
@@ -117,6 +118,11 @@ pub struct TrackerConfig {
     pub size_alpha: f64,
     /// Consecutive disagreeing frames after which the detection replaces the model.
     pub max_size_disagreements: u32,
+    /// Split a confirmed track whose heading turns round ([`super::heading`]): the track is
+    /// lost and the detection it was matched to starts a new track, so what was learnt about
+    /// the first object (its class votes, its follow) does not carry over to the second.
+    /// Off by default (`recent` 0).
+    pub split_on_reversal: HeadingCheck,
     /// Kalman noise.
     pub noise: CvNoise,
 }
@@ -138,6 +144,7 @@ impl Default for TrackerConfig {
             size_min_share: 0.4,
             size_alpha: 0.5,
             max_size_disagreements: 5,
+            split_on_reversal: HeadingCheck::ROAD,
             noise: CvNoise::default(),
         }
     }
@@ -187,6 +194,14 @@ impl TrackerConfig {
         }
         if self.confirm_hits == 0 {
             return Err(bad("confirm_hits", "must be ≥ 1, got 0"));
+        }
+        if let Some((field, problem)) = self.split_on_reversal.problem() {
+            let field = match field {
+                "older" => "split_on_reversal.older",
+                "cos" => "split_on_reversal.cos",
+                _ => "split_on_reversal.min_speed_px",
+            };
+            return Err(bad(field, problem));
         }
         Ok(())
     }
@@ -243,6 +258,18 @@ pub struct TrackerUpdate {
     pub lost: Vec<u64>,
     /// Ids of tentative tracks deleted this frame (missed before confirmation).
     pub deleted: Vec<u64>,
+    /// Of `lost`, the tracks split because their heading turned round (`split_on_reversal`).
+    pub split: Vec<TrackSplit>,
+}
+
+/// A track split at a turn (see [`TrackerConfig::split_on_reversal`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct TrackSplit {
+    /// The track that turned round (reported lost this frame).
+    pub lost: u64,
+    /// The new track started from the detection it was matched to, if one was started (a birth
+    /// inside another confirmed track is suppressed).
+    pub successor: Option<u64>,
 }
 
 impl TrackerUpdate {
@@ -251,6 +278,7 @@ impl TrackerUpdate {
         self.confirmed.clear();
         self.lost.clear();
         self.deleted.clear();
+        self.split.clear();
     }
 }
 
@@ -271,6 +299,7 @@ struct Track {
     matched: Option<usize>,
     /// The blob shared this frame.
     shared: Option<usize>,
+    heading: HeadingWindow,
 }
 
 impl Track {
@@ -309,6 +338,8 @@ pub struct Tracker {
     cols: Vec<usize>,
     taken: Vec<bool>,
     group: Vec<usize>,
+    /// The detections of this frame's splits, in `TrackerUpdate::split` order.
+    split_detections: Vec<usize>,
 }
 
 impl Tracker {
@@ -327,6 +358,7 @@ impl Tracker {
             cols: Vec::new(),
             taken: Vec::new(),
             group: Vec::new(),
+            split_detections: Vec::new(),
         })
     }
 
@@ -384,7 +416,9 @@ impl Tracker {
             alpha: self.cfg.size_alpha,
             max_disagreements: self.cfg.max_size_disagreements,
         };
-        let (cfg, confirmed, lost, deleted) = (&self.cfg, &mut out.confirmed, &mut out.lost, &mut out.deleted);
+        let (cfg, confirmed, lost, deleted, split, taken) = (&self.cfg, &mut out.confirmed, &mut out.lost, &mut out.deleted, &mut out.split, &mut self.taken);
+        let split_detections = &mut self.split_detections;
+        split_detections.clear();
         self.tracks.retain_mut(|t| {
             if t.shared.is_some() {
                 // Sharing a blob: stay on the prediction (bbox already moved with it).
@@ -415,6 +449,15 @@ impl Tracker {
                     if t.is_confirmed() || t.hits >= cfg.confirm_hits {
                         t.state = TrackState::Confirmed;
                     }
+                    if t.is_confirmed() && t.heading.observe(&cfg.split_on_reversal, t.kf.velocity()) {
+                        // The detection is free again: `spawn` starts the second object's track.
+                        lost.push(t.id);
+                        // The successor is known once `spawn` has run on the freed detection.
+                        split.push(TrackSplit { lost: t.id, successor: None });
+                        split_detections.push(j);
+                        taken[j] = false;
+                        return false;
+                    }
                     true
                 }
                 None if t.state == TrackState::Tentative => {
@@ -437,6 +480,9 @@ impl Tracker {
         });
 
         self.spawn(detections, out);
+        for (s, &j) in out.split.iter_mut().zip(&self.split_detections) {
+            s.successor = self.tracks.iter().find(|t| t.age == 1 && t.matched == Some(j)).map(|t| t.id);
+        }
 
         out.tracks.extend(self.tracks.iter().map(|t| TrackReport {
             id: t.id,
@@ -581,6 +627,7 @@ impl Tracker {
                 shared_frames: 0,
                 matched: Some(j),
                 shared: None,
+                heading: HeadingWindow::default(),
             });
         }
     }
@@ -754,6 +801,34 @@ mod tests {
 
     fn union(a: &Rect, b: &Rect) -> Rect {
         Rect::from_corners(a.x.min(b.x), a.y.min(b.y), a.right().max(b.right()), a.bottom().max(b.bottom()))
+    }
+
+    #[test]
+    fn a_track_that_turns_round_is_split_and_its_detection_starts_the_successor() {
+        // One detection moving right at 2 px/frame, then left: what a track looks like when the
+        // tracker has moved it onto an oncoming object.
+        let x = |f: usize| if f < 60 { 100.0 + 2.0 * f as f64 } else { 220.0 - 2.0 * (f - 60) as f64 };
+        let run = |cfg: TrackerConfig| {
+            let mut tr = Tracker::new(cfg).unwrap();
+            (0..120).map(|f| tr.update(&[det(x(f), 200.0, 0)])).collect::<Vec<_>>()
+        };
+        let splits: Vec<(usize, TrackSplit)> = run(TrackerConfig::default())
+            .iter()
+            .enumerate()
+            .flat_map(|(f, u)| u.split.iter().map(move |s| (f, *s)))
+            .collect();
+        assert_eq!(splits.len(), 1, "{splits:?}");
+        let (f, s) = splits[0];
+        assert!((62..75).contains(&f), "split at frame {f}");
+        assert_eq!(s.lost, 1);
+        assert_eq!(s.successor, Some(2));
+        let updates = run(TrackerConfig::default());
+        assert!(updates[f].lost.contains(&1));
+        let after = &updates[f + 5].tracks;
+        assert_eq!(after.iter().map(|t| (t.id, t.state)).collect::<Vec<_>>(), vec![(2, TrackState::Confirmed)]);
+        // Switched off, the one track bends round and lives on.
+        let off = TrackerConfig { split_on_reversal: HeadingCheck { recent: 0, ..HeadingCheck::ROAD }, ..TrackerConfig::default() };
+        assert!(run(off).iter().all(|u| u.split.is_empty() && u.lost.is_empty()));
     }
 
     #[test]

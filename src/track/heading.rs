@@ -1,0 +1,130 @@
+//! Whether a track's direction of motion has turned round.
+//!
+//! Road users do not reverse within a crossing. A track whose mean velocity over its last few
+//! frames points back against its mean over the frames before has almost always been handed to
+//! an object coming the other way: two walkers meeting head-on, or a walker and a car, merge in
+//! the omni view and the tracker comes out of the merge on the wrong one. Used by the tracker
+//! (to split such a track) and by the PTZ follow guard (to end a follow).
+
+use crate::geom::Point2;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// The reversal test: windows in frames, a cosine and a speed floor.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HeadingCheck {
+    /// Frames of the recent mean velocity (0: the check is off).
+    pub recent: usize,
+    /// Frames of the older mean velocity, just before the recent window.
+    pub older: usize,
+    /// The heading has turned round when the cosine between the recent and the older mean is
+    /// below this.
+    pub cos: f64,
+    /// Both means must be at least this fast (px per frame): a slow or far object's velocity is
+    /// mostly noise, and its direction means nothing.
+    pub min_speed_px: f64,
+}
+
+impl HeadingCheck {
+    /// The windows and thresholds chosen for the PTZ follow guard on the simulated site's follow
+    /// traces (documented on `PtzLoopConfig::follow_reversal_window`), switched on.
+    pub const ROAD: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3 };
+
+    /// Whether the check runs at all.
+    pub fn is_on(&self) -> bool {
+        self.recent > 0 && self.older > 0
+    }
+
+    /// Range problems, as (field, problem).
+    pub fn problem(&self) -> Option<(&'static str, &'static str)> {
+        if self.recent > 0 && self.older == 0 {
+            return Some(("older", "must be ≥ 1 when the check is on"));
+        }
+        if !(self.cos >= -1.0 && self.cos <= 1.0) {
+            return Some(("cos", "must be in [−1, 1]"));
+        }
+        if !(self.min_speed_px.is_finite() && self.min_speed_px >= 0.0) {
+            return Some(("min_speed_px", "must be finite and ≥ 0"));
+        }
+        None
+    }
+}
+
+impl Default for HeadingCheck {
+    /// [`HeadingCheck::ROAD`], off.
+    fn default() -> Self {
+        HeadingCheck { recent: 0, ..HeadingCheck::ROAD }
+    }
+}
+
+/// The velocities one track needs for [`HeadingCheck`].
+#[derive(Debug, Clone, Default)]
+pub struct HeadingWindow {
+    velocities: VecDeque<Point2>,
+}
+
+impl HeadingWindow {
+    /// Adds one frame's velocity; true when the heading has turned round. The window is then
+    /// emptied, so one turn is reported once.
+    pub fn observe(&mut self, check: &HeadingCheck, v: Point2) -> bool {
+        if !check.is_on() {
+            return false;
+        }
+        let cap = check.recent + check.older;
+        if self.velocities.len() == cap {
+            self.velocities.pop_front();
+        }
+        self.velocities.push_back(v);
+        if self.velocities.len() < cap {
+            return false;
+        }
+        let old = mean(self.velocities.iter().take(check.older));
+        let new = mean(self.velocities.iter().skip(check.older));
+        let (a, b) = (old.x.hypot(old.y), new.x.hypot(new.y));
+        if a < check.min_speed_px || b < check.min_speed_px || a < 1e-9 || b < 1e-9 {
+            return false;
+        }
+        let turned = (old.x * new.x + old.y * new.y) / (a * b) < check.cos;
+        if turned {
+            self.velocities.clear();
+        }
+        turned
+    }
+
+    /// Forgets the velocities (a new track, or the checks restart).
+    pub fn clear(&mut self) {
+        self.velocities.clear();
+    }
+}
+
+/// Mean of a non-empty run of velocities.
+fn mean<'a>(v: impl Iterator<Item = &'a Point2>) -> Point2 {
+    let (sx, sy, n) = v.fold((0.0, 0.0, 0usize), |(x, y, n), p| (x + p.x, y + p.y, n + 1));
+    Point2::new(sx / n.max(1) as f64, sy / n.max(1) as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CHECK: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3 };
+
+    #[test]
+    fn a_turn_is_reported_once_and_a_slow_or_sideways_track_never() {
+        let mut w = HeadingWindow::default();
+        let turns: Vec<usize> = (0..200).filter(|&k| w.observe(&CHECK, Point2::new(if k < 60 { 2.0 } else { -2.0 }, 0.0))).collect();
+        // The recent mean passes −0.3 of the older once 7 of its 12 frames point back.
+        assert_eq!(turns, vec![66]);
+        let mut w = HeadingWindow::default();
+        assert!(!(0..200).any(|k| w.observe(&CHECK, Point2::new(if k < 60 { 0.2 } else { -0.2 }, 0.0))));
+        let mut w = HeadingWindow::default();
+        assert!(!(0..200).any(|k| w.observe(&CHECK, if k < 60 { Point2::new(1.0, 0.0) } else { Point2::new(0.0, 1.0) })));
+        let off = HeadingCheck { recent: 0, ..CHECK };
+        let mut w = HeadingWindow::default();
+        assert!(!(0..200).any(|k| w.observe(&off, Point2::new(if k < 60 { 2.0 } else { -2.0 }, 0.0))));
+        assert!(HeadingCheck { older: 0, ..CHECK }.problem().is_some());
+        assert!(HeadingCheck { cos: f64::NAN, ..CHECK }.problem().is_some());
+        assert_eq!(CHECK.problem(), None);
+    }
+}
