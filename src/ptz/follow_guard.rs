@@ -10,7 +10,11 @@
 //!   other way. Road users do not reverse within a crossing; two walkers meeting head-on, or a
 //!   walker crossing a car, is exactly where the tracker swaps identities.
 //!
-//! [`FollowGuard`] keeps the short windows both checks need, per followed track.
+//! [`FollowGuard`] keeps the short windows both checks need, per followed track. The omni
+//! tracker runs the same heading test on every track ([`crate::track::heading`]) and splits a
+//! track that turns round, on the same velocities and windows, so with that split on the
+//! guard's heading check is there for a tracker configured without it; the speed check is the
+//! guard's alone.
 
 use crate::geom::Point2;
 use crate::track::heading::{HeadingCheck, HeadingWindow};

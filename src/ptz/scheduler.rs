@@ -92,10 +92,24 @@ pub struct SchedulerConfig {
     /// A successor must be a matched, confirmed track within this distance of where the lost
     /// track would be now (its last matched position moved on by its velocity), omni px.
     pub follow_handover_radius_px: f64,
-    /// Give a classify job to a track the omni tracker started when it split a track at a turn
+    /// Classify jobs for a track the omni tracker started when it split a track at a turn
     /// (`TrackerConfig::split_on_reversal`). Its object entered the region under another track
-    /// and had its job then; measured in the README.
-    pub classify_split_successors: bool,
+    /// and had its job then. Seeds 201–204, 120 s (objects with a PTZ vote / hybrid answers
+    /// right): `skip` 183 / 173, `last` 175 / 166, `queue` 167 / 162: more jobs for one camera
+    /// cost more objects their view than the successors gain.
+    pub split_successor_jobs: SplitSuccessorJobs,
+}
+
+/// What a split's successor track gets ([`SchedulerConfig::split_successor_jobs`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SplitSuccessorJobs {
+    /// No classify job (it is classified in passing if it crosses another job's view).
+    Skip,
+    /// Queued, but served only when no other queued job can be.
+    Last,
+    /// Queued like any track that entered the region.
+    Queue,
 }
 
 impl Default for SchedulerConfig {
@@ -113,7 +127,7 @@ impl Default for SchedulerConfig {
             follow_nearest_first: true,
             follow_handover_s: 0.5,
             follow_handover_radius_px: 20.0,
-            classify_split_successors: false,
+            split_successor_jobs: SplitSuccessorJobs::Skip,
         }
     }
 }
@@ -360,7 +374,7 @@ impl Scheduler {
         }
         for e in &frame.events {
             match *e {
-                OmniEvent::EnteredRegion { track_id, .. } if self.split_successors.contains(&track_id) && !self.cfg.classify_split_successors => {
+                OmniEvent::EnteredRegion { track_id, .. } if self.split_successors.contains(&track_id) && self.cfg.split_successor_jobs == SplitSuccessorJobs::Skip => {
                     ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id, t_s, reason: "a track split off at a turn: its object entered under another track" });
                 }
                 OmniEvent::EnteredRegion { track_id, .. } if self.cfg.classify_enabled => {
@@ -538,14 +552,17 @@ impl Scheduler {
         pick(&mut self.follow_order.iter().copied()).or_else(|| pick(&mut self.provisional.keys().copied()))
     }
 
+    /// The oldest queued track still within its wait (split successors last with
+    /// [`SplitSuccessorJobs::Last`]); the ones that waited too long are skipped.
     fn next_classify(&mut self, t_s: f64, ev: &mut Vec<ScheduleEvent>) -> Option<u64> {
-        while let Some(p) = self.classify_queue.pop_front() {
-            if t_s - p.entered_s <= self.cfg.classify_max_wait_s {
-                return Some(p.track_id);
-            }
+        // The queue is in entry order: the expired ones are at its front.
+        while let Some(p) = self.classify_queue.front().filter(|p| t_s - p.entered_s > self.cfg.classify_max_wait_s) {
             ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id: p.track_id, t_s, reason: "waited too long: object has moved on" });
+            self.classify_queue.pop_front();
         }
-        None
+        let last = self.cfg.split_successor_jobs == SplitSuccessorJobs::Last;
+        let first = self.classify_queue.iter().position(|p| !(last && self.split_successors.contains(&p.track_id))).unwrap_or(0);
+        self.classify_queue.remove(first).map(|p| p.track_id)
     }
 
     /// Chooses the job for now by the policy (see the module docs).
@@ -711,11 +728,13 @@ pub(crate) mod tests {
         let ev = s.on_omni(0.08, &tracks(vec![walker(7, 102.0), walker(8, 300.0)], vec![entered(7), entered(8)]));
         assert!(matches!(ev[0], ScheduleEvent::Skipped { kind: JobKind::Classify, track_id: 7, .. }), "{ev:?}");
         assert!(matches!(s.job(), Job::Classify { track_id: 8, .. }), "{:?}", s.job());
-        // With `classify_split_successors` it is queued like any other.
-        let cfg = SchedulerConfig { classify_split_successors: true, ..cfg };
-        let mut s = Scheduler::new(cfg).unwrap();
-        s.on_omni(0.0, &tracks(vec![walker(7, 101.0)], vec![OmniEvent::Split { track_id: 4, frame: 0, successor: Some(7) }, entered(7)]));
-        assert!(matches!(s.job(), Job::Classify { track_id: 7, .. }));
+        // Queued like any other, or after the others.
+        for (jobs, first) in [(SplitSuccessorJobs::Queue, 7), (SplitSuccessorJobs::Last, 8)] {
+            let mut s = Scheduler::new(SchedulerConfig { split_successor_jobs: jobs, target_class: None, ..cfg }).unwrap();
+            let split = OmniEvent::Split { track_id: 4, frame: 0, successor: Some(7) };
+            s.on_omni(0.0, &tracks(vec![walker(7, 101.0), walker(8, 300.0)], vec![split, entered(7), entered(8)]));
+            assert_eq!(s.job().track_id(), Some(first), "{jobs:?}");
+        }
     }
 
     #[test]

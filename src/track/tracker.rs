@@ -34,7 +34,10 @@
 //!    we already follow would fight that track for detections in the following frames;
 //! 7. a tentative track is confirmed after `confirm_hits` consecutive hits (its birth counts as the
 //!    first) and deleted by its first miss; a confirmed track coasts on its prediction for up to
-//!    `max_misses` consecutive missed frames and is lost at the next miss.
+//!    `max_misses` consecutive missed frames and is lost at the next miss;
+//! 8. a matched confirmed track whose heading turned round (`split_on_reversal`) had been
+//!    handed to an object coming the other way: it is lost, and its detection starts a new
+//!    track (step 6), reported as its successor in [`TrackerUpdate::split`].
 //!
 //! Ids are `u64` from 1 and never reused. Velocities are per frame (see [`super::kalman`]).
 
@@ -120,8 +123,11 @@ pub struct TrackerConfig {
     pub max_size_disagreements: u32,
     /// Split a confirmed track whose heading turns round ([`super::heading`]): the track is
     /// lost and the detection it was matched to starts a new track, so what was learnt about
-    /// the first object (its class votes, its follow) does not carry over to the second.
-    /// Off by default (`recent` 0).
+    /// the first object (its class votes, its follow) does not carry over to the second. On
+    /// (`HeadingCheck::ROAD`; `recent` 0 turns it off): on the simulated site (seeds 201–204,
+    /// 120 s) omni classification 81.1 → 86.7 %, objects sent to the wrong PTZ SVM 14 → 2; on
+    /// seeds 201 / 202, 26 of 31 and 29 of 34 splits were on a real switch, and MOTA moved
+    /// 0.479 → 0.477 on 201 (README, "Not good yet").
     pub split_on_reversal: HeadingCheck,
     /// Kalman noise.
     pub noise: CvNoise,
