@@ -370,6 +370,47 @@ fn omni_loop_emits_entered_classified_lost_once_per_object() {
     assert!(t.abl_ns > 0 && t.total_ns() >= t.abl_ns);
 }
 
+/// The car of [`car_frame`] at an x of our choosing.
+fn car_at(x0: usize) -> GrayImage {
+    let mut f = background();
+    for y in 144..156 {
+        for x in x0..(x0 + 30).min(200) {
+            f.set(x, y, 220);
+        }
+    }
+    f
+}
+
+#[test]
+fn a_track_that_turns_round_is_split_and_the_split_comes_before_its_loss() {
+    // What a track looks like when the tracker moves it onto an object coming the other way:
+    // its blob goes right, then back left. The loop reports the split (with the new track on
+    // the blob) before the split track's loss, and the new track counts as one more object.
+    let model = tiny_model();
+    let mut cfg = OmniConfig::for_size(200, 200);
+    cfg.abl = AblParams::site();
+    cfg.road_normal_deg = 90.0;
+    let mut pipe = OmniPipeline::new(cfg, &model).unwrap();
+    for _ in 0..5 {
+        pipe.process_gray(&background()).unwrap();
+    }
+    let mut events = Vec::new();
+    for k in 0..80 {
+        let x = if k < 40 { 20 + 2 * k } else { 100 - 2 * (k - 40) };
+        events.extend(pipe.process_gray(&car_at(x)).unwrap().events.iter().copied());
+    }
+    let split: Vec<usize> = events.iter().enumerate().filter(|(_, e)| matches!(e, OmniEvent::Split { .. })).map(|(i, _)| i).collect();
+    assert_eq!(split.len(), 1, "{events:?}");
+    let OmniEvent::Split { track_id, successor, .. } = events[split[0]] else { unreachable!() };
+    let lost = events.iter().position(|e| matches!(e, OmniEvent::Lost { track_id: t, .. } if *t == track_id)).expect("the split track is lost");
+    assert!(split[0] < lost, "{events:?}");
+    let successor = successor.expect("the blob starts a new track");
+    assert!(successor > track_id);
+    assert!(events.iter().any(|e| matches!(e, OmniEvent::EnteredRegion { track_id: t, .. } if *t == successor)), "{events:?}");
+    let json = serde_json::to_string(&events[split[0]]).unwrap();
+    assert!(json.contains("\"event\":\"split\"") && json.contains(&format!("\"successor\":{successor}")), "{json}");
+}
+
 #[test]
 fn wrong_frame_size_or_type_is_an_error_naming_the_frame() {
     let model = tiny_model();
