@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example hybrid_diag -- SECONDS SEED [MODELS_DIR] [KEY=VALUE…]`
 //! (`loop.NAME=VALUE` PTZ-loop settings, `tracker.share_blobs` / `tracker.box_model` /
-//! `tracker.split_on_reversal` /
+//! `tracker.split_off` / `tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX` /
 //! `abl.colour` omni switches, anything else a scenario key; `KNN=FILE` in the environment for a
 //! kNN model trained for another background model).
 
@@ -85,9 +85,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "tracker.share_blobs" => omni.tracker.share_blobs = true,
             "tracker.box_model" => omni.tracker.box_model = true,
             "tracker.split_on_reversal" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::ROAD,
-            "tracker.split_off" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::default(),
+            "tracker.split_off" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::OFF,
             "abl.colour" => omni.abl.colour = true,
-            other => return Err(format!("unknown tracker switch {other}").into()),
+            other => match other.strip_prefix("tracker.split=") {
+                // RECENT,OLDER,COS,MIN_SPEED_PX
+                Some(v) => {
+                    let f: Vec<&str> = v.split(',').collect();
+                    let [r, o, c, m] = f[..] else { return Err("tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX".into()) };
+                    omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck { recent: r.parse()?, older: o.parse()?, cos: c.parse()?, min_speed_px: m.parse()? };
+                }
+                None => return Err(format!("unknown tracker switch {other}").into()),
+            },
         }
     }
     let r = evaluate_hybrid(sc, &knn, Some(omni), &lut, &models, &p, |_, _| {})?;

@@ -30,6 +30,8 @@ impl HeadingCheck {
     /// The windows and thresholds chosen for the PTZ follow guard on the simulated site's follow
     /// traces (documented on `PtzLoopConfig::follow_reversal_window`), switched on.
     pub const ROAD: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3 };
+    /// No check.
+    pub const OFF: HeadingCheck = HeadingCheck { recent: 0, ..HeadingCheck::ROAD };
 
     /// Whether the check runs at all.
     pub fn is_on(&self) -> bool {
@@ -52,9 +54,9 @@ impl HeadingCheck {
 }
 
 impl Default for HeadingCheck {
-    /// [`HeadingCheck::ROAD`], off.
+    /// [`HeadingCheck::ROAD`]: a file that sets one field keeps the others.
     fn default() -> Self {
-        HeadingCheck { recent: 0, ..HeadingCheck::ROAD }
+        HeadingCheck::ROAD
     }
 }
 
@@ -120,9 +122,8 @@ mod tests {
         assert!(!(0..200).any(|k| w.observe(&CHECK, Point2::new(if k < 60 { 0.2 } else { -0.2 }, 0.0))));
         let mut w = HeadingWindow::default();
         assert!(!(0..200).any(|k| w.observe(&CHECK, if k < 60 { Point2::new(1.0, 0.0) } else { Point2::new(0.0, 1.0) })));
-        let off = HeadingCheck { recent: 0, ..CHECK };
         let mut w = HeadingWindow::default();
-        assert!(!(0..200).any(|k| w.observe(&off, Point2::new(if k < 60 { 2.0 } else { -2.0 }, 0.0))));
+        assert!(!(0..200).any(|k| w.observe(&HeadingCheck::OFF, Point2::new(if k < 60 { 2.0 } else { -2.0 }, 0.0))));
         assert!(HeadingCheck { older: 0, ..CHECK }.problem().is_some());
         assert!(HeadingCheck { cos: f64::NAN, ..CHECK }.problem().is_some());
         assert_eq!(CHECK.problem(), None);

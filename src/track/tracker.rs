@@ -124,7 +124,7 @@ pub struct TrackerConfig {
     /// Split a confirmed track whose heading turns round ([`super::heading`]): the track is
     /// lost and the detection it was matched to starts a new track, so what was learnt about
     /// the first object (its class votes, its follow) does not carry over to the second. On
-    /// (`HeadingCheck::ROAD`; `recent` 0 turns it off): on the simulated site (seeds 201–204,
+    /// (`HeadingCheck::ROAD`; `HeadingCheck::OFF`, `recent` 0, turns it off): on the simulated site (seeds 201–204,
     /// 120 s) omni classification 81.1 → 86.7 %, objects sent to the wrong PTZ SVM 14 → 2; on
     /// seeds 201 / 202, 26 of 31 and 29 of 34 splits were on a real switch, and MOTA moved
     /// 0.479 → 0.477 on 201 (README, "Not good yet").
@@ -202,12 +202,7 @@ impl TrackerConfig {
             return Err(bad("confirm_hits", "must be ≥ 1, got 0"));
         }
         if let Some((field, problem)) = self.split_on_reversal.problem() {
-            let field = match field {
-                "older" => "split_on_reversal.older",
-                "cos" => "split_on_reversal.cos",
-                _ => "split_on_reversal.min_speed_px",
-            };
-            return Err(bad(field, problem));
+            return Err(bad("split_on_reversal", format!("{field} {problem}")));
         }
         Ok(())
     }
@@ -833,8 +828,14 @@ mod tests {
         let after = &updates[f + 5].tracks;
         assert_eq!(after.iter().map(|t| (t.id, t.state)).collect::<Vec<_>>(), vec![(2, TrackState::Confirmed)]);
         // Switched off, the one track bends round and lives on.
-        let off = TrackerConfig { split_on_reversal: HeadingCheck { recent: 0, ..HeadingCheck::ROAD }, ..TrackerConfig::default() };
+        let off = TrackerConfig { split_on_reversal: HeadingCheck::OFF, ..TrackerConfig::default() };
         assert!(run(off).iter().all(|u| u.split.is_empty() && u.lost.is_empty()));
+        // A config file that sets one field of the check keeps the others; a bad one is named.
+        let cfg: TrackerConfig = toml::from_str("[split_on_reversal]\ncos = -0.5").unwrap();
+        assert_eq!(cfg.split_on_reversal, HeadingCheck { cos: -0.5, ..HeadingCheck::ROAD });
+        let bad = TrackerConfig { split_on_reversal: HeadingCheck { cos: 2.0, ..HeadingCheck::ROAD }, ..TrackerConfig::default() };
+        let e = Tracker::new(bad).unwrap_err().to_string();
+        assert!(e.contains("split_on_reversal") && e.contains("cos"), "{e}");
     }
 
     #[test]
