@@ -84,7 +84,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         match t.as_str() {
             "tracker.share_blobs" => omni.tracker.share_blobs = true,
             "tracker.box_model" => omni.tracker.box_model = true,
-            "tracker.split_on_reversal" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::ROAD,
+            "tracker.split_on_reversal" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::SPLIT,
             "tracker.split_off" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::OFF,
             "abl.colour" => omni.abl.colour = true,
             other => match other.strip_prefix("tracker.split=") {

@@ -30,6 +30,11 @@ impl HeadingCheck {
     /// The windows and thresholds chosen for the PTZ follow guard on the simulated site's follow
     /// traces (documented on `PtzLoopConfig::follow_reversal_window`), switched on.
     pub const ROAD: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3 };
+    /// The omni tracker's split (`TrackerConfig::split_on_reversal`): the road check for tracks
+    /// at least 0.6 px/frame fast. On every track, not only a followed one, the slow ones' turns
+    /// are more often noise than a switch: with 0.3, seeds 201–204 gave 173 right hybrid answers
+    /// and held-out seeds 205–208 gave 162; with 0.6, 179 and 171 (README).
+    pub const SPLIT: HeadingCheck = HeadingCheck { min_speed_px: 0.6, ..HeadingCheck::ROAD };
     /// No check.
     pub const OFF: HeadingCheck = HeadingCheck { recent: 0, ..HeadingCheck::ROAD };
 
@@ -54,9 +59,9 @@ impl HeadingCheck {
 }
 
 impl Default for HeadingCheck {
-    /// [`HeadingCheck::ROAD`]: a file that sets one field keeps the others.
+    /// [`HeadingCheck::SPLIT`]: a file that sets one field keeps the others.
     fn default() -> Self {
-        HeadingCheck::ROAD
+        HeadingCheck::SPLIT
     }
 }
 

@@ -124,10 +124,10 @@ pub struct TrackerConfig {
     /// Split a confirmed track whose heading turns round ([`super::heading`]): the track is
     /// lost and the detection it was matched to starts a new track, so what was learnt about
     /// the first object (its class votes, its follow) does not carry over to the second. On
-    /// (`HeadingCheck::ROAD`; `HeadingCheck::OFF`, `recent` 0, turns it off): on the simulated site (seeds 201–204,
-    /// 120 s) omni classification 81.1 → 86.7 %, objects sent to the wrong PTZ SVM 14 → 2; on
-    /// seeds 201 / 202, 26 of 31 and 29 of 34 splits were on a real switch, and MOTA moved
-    /// 0.479 → 0.477 on 201 (README, "Not good yet").
+    /// (`HeadingCheck::SPLIT`; `HeadingCheck::OFF` turns it off). Measured in the README ("Not
+    /// good yet"): on the simulated site, seeds 201–204, 120 s, omni classification 81.1 →
+    /// 86.7 % and objects sent to the wrong PTZ SVM 14 → 2; on held-out seeds 205–208 omni
+    /// 80.1 → 84.5 %.
     pub split_on_reversal: HeadingCheck,
     /// Kalman noise.
     pub noise: CvNoise,
@@ -150,7 +150,7 @@ impl Default for TrackerConfig {
             size_min_share: 0.4,
             size_alpha: 0.5,
             max_size_disagreements: 5,
-            split_on_reversal: HeadingCheck::ROAD,
+            split_on_reversal: HeadingCheck::SPLIT,
             noise: CvNoise::default(),
         }
     }
@@ -832,7 +832,7 @@ mod tests {
         assert!(run(off).iter().all(|u| u.split.is_empty() && u.lost.is_empty()));
         // A config file that sets one field of the check keeps the others; a bad one is named.
         let cfg: TrackerConfig = toml::from_str("[split_on_reversal]\ncos = -0.5").unwrap();
-        assert_eq!(cfg.split_on_reversal, HeadingCheck { cos: -0.5, ..HeadingCheck::ROAD });
+        assert_eq!(cfg.split_on_reversal, HeadingCheck { cos: -0.5, ..HeadingCheck::SPLIT });
         let bad = TrackerConfig { split_on_reversal: HeadingCheck { cos: 2.0, ..HeadingCheck::ROAD }, ..TrackerConfig::default() };
         let e = Tracker::new(bad).unwrap_err().to_string();
         assert!(e.contains("split_on_reversal") && e.contains("cos"), "{e}");
