@@ -237,6 +237,16 @@ fn dashboard_in_headless_chromium() {
     let (_, status) = http(port, "GET", "/api/status", None).unwrap();
     let status: Value = serde_json::from_str(&status).unwrap();
     assert_eq!(status["ptz"]["target_class"], "pedestrian", "the server agrees with the page");
+    // A follow handed over to a new track (the scheduler's `origin_track_id`) is labelled with
+    // the track it took over from: the server's own snapshot, with the job of a handover, drawn
+    // by the page's renderer (a real handover needs a walker lost in a merge, not on cue).
+    let mut snapshot = status["ptz"].clone();
+    snapshot["job"] = json!({"mode": "follow", "track_id": 9, "since_s": 61.0, "origin_track_id": 4});
+    let label = wd.script(&format!("renderPtz({snapshot}); return document.getElementById('ptz-job').textContent"));
+    assert_eq!(label, json!("follow #9 (took over from #4) since 00:01:01"), "{label}");
+    snapshot["job"] = json!({"mode": "follow", "track_id": 9, "since_s": 61.0, "origin_track_id": 9});
+    let label = wd.script(&format!("renderPtz({snapshot}); return document.getElementById('ptz-job').textContent"));
+    assert_eq!(label, json!("follow #9 since 00:01:01"), "{label}");
     save_png("dashboard.png", wd.call("GET", "/screenshot", None).as_str().unwrap());
 
     // The recordings panel lists the clip with its sidecar, and the page's player plays it.
