@@ -12,9 +12,9 @@
 //!
 //! [`FollowGuard`] keeps the short windows both checks need, per followed track. The omni
 //! tracker runs the same heading test on every track ([`crate::track::heading`]) and splits a
-//! track that turns round, on the same velocities and windows, so with that split on the
-//! guard's heading check is there for a tracker configured without it; the speed check is the
-//! guard's alone.
+//! track that turns round, on the same velocities and windows but only for tracks at least
+//! 0.6 px/frame fast; the guard's 0.3 also sees a followed walker's slower turn, and the speed
+//! check is the guard's alone.
 
 use crate::geom::Point2;
 use crate::track::heading::{HeadingCheck, HeadingWindow};
