@@ -309,14 +309,7 @@ fn background() -> GrayImage {
 }
 
 fn car_frame(k: usize) -> GrayImage {
-    let mut f = background();
-    let x0 = 20 + 3 * k;
-    for y in 144..156 {
-        for x in x0..(x0 + 30).min(200) {
-            f.set(x, y, 220);
-        }
-    }
-    f
+    car_at(20 + 3 * k)
 }
 
 #[test]
@@ -370,7 +363,7 @@ fn omni_loop_emits_entered_classified_lost_once_per_object() {
     assert!(t.abl_ns > 0 && t.total_ns() >= t.abl_ns);
 }
 
-/// The car of [`car_frame`] at an x of our choosing.
+/// The car of [`car_frame`] with its left edge at `x0`.
 fn car_at(x0: usize) -> GrayImage {
     let mut f = background();
     for y in 144..156 {

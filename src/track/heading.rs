@@ -115,7 +115,7 @@ fn mean<'a>(v: impl Iterator<Item = &'a Point2>) -> Point2 {
 mod tests {
     use super::*;
 
-    const CHECK: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3 };
+    const CHECK: HeadingCheck = HeadingCheck::ROAD;
 
     #[test]
     fn a_turn_is_reported_once_and_a_slow_or_sideways_track_never() {
