@@ -85,6 +85,14 @@ struct WebDriver {
     session: String,
 }
 
+/// Ends the session however the test ends: chromedriver then quits its Chromium, which killing
+/// chromedriver alone (the `Proc` guard) would leave running.
+impl Drop for WebDriver {
+    fn drop(&mut self) {
+        let _ = http(self.port, "DELETE", &format!("/session/{}", self.session), None);
+    }
+}
+
 impl WebDriver {
     fn call(&self, method: &str, path: &str, body: Option<Value>) -> Value {
         let (status, text) = http(self.port, method, &format!("/session/{}{path}", self.session), body.as_ref())
