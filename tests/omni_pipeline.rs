@@ -308,6 +308,14 @@ fn background() -> GrayImage {
     f
 }
 
+/// The omni loop's settings for the 200x200 scene (site ABL, road normal pointing down).
+fn scene_config() -> OmniConfig {
+    let mut cfg = OmniConfig::for_size(200, 200);
+    cfg.abl = AblParams::site();
+    cfg.road_normal_deg = 90.0;
+    cfg
+}
+
 fn car_frame(k: usize) -> GrayImage {
     car_at(20 + 3 * k)
 }
@@ -315,10 +323,7 @@ fn car_frame(k: usize) -> GrayImage {
 #[test]
 fn omni_loop_emits_entered_classified_lost_once_per_object() {
     let model = tiny_model();
-    let mut cfg = OmniConfig::for_size(200, 200);
-    cfg.abl = AblParams::site();
-    cfg.road_normal_deg = 90.0;
-    let mut pipe = OmniPipeline::new(cfg, &model).unwrap();
+    let mut pipe = OmniPipeline::new(scene_config(), &model).unwrap();
     let mut events = Vec::new();
     let mut saw_theta = Vec::new();
     // Background only, then the car drives across and leaves the image.
@@ -380,10 +385,7 @@ fn a_track_that_turns_round_is_split_and_the_split_comes_before_its_loss() {
     // its blob goes right, then back left. The loop reports the split (with the new track on
     // the blob) before the split track's loss, and the new track counts as one more object.
     let model = tiny_model();
-    let mut cfg = OmniConfig::for_size(200, 200);
-    cfg.abl = AblParams::site();
-    cfg.road_normal_deg = 90.0;
-    let mut pipe = OmniPipeline::new(cfg, &model).unwrap();
+    let mut pipe = OmniPipeline::new(scene_config(), &model).unwrap();
     for _ in 0..5 {
         pipe.process_gray(&background()).unwrap();
     }
