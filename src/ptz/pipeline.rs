@@ -59,7 +59,7 @@ use crate::mapping::lut::{Lookup, Lut};
 use crate::mapping::zoom::ZoomLaw;
 use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
 use crate::ptz::entry::{direction_of, entry_aim, view_half_angles, zoom_to_fill, zoom_to_hold, GroundTrack};
-use crate::ptz::follow_guard::{FollowGuard, FollowGuardConfig};
+use crate::ptz::follow_guard::{FollowGuard, FollowGuardConfig, Switched};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::track_motion::TrackMotion;
 use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
@@ -929,6 +929,9 @@ impl<'m> PtzPipeline<'m> {
     /// `mount_height_m`), or a track that turned round (`follow_reversal_*`).
     fn check_follow_identity(&mut self, t_s: f64, omni: &OmniFrame) {
         let Job::Follow { track_id, .. } = self.sched.job() else { return };
+        if self.sched.awaiting_successor() {
+            return;
+        }
         let Some(tr) = omni.tracks.iter().find(|t| t.id == track_id) else { return };
         let pedestrian = self.sched.config().target_class == Some(ObjectClass::Pedestrian);
         let ground_speed = match (pedestrian, self.cfg.mount_height_m) {
@@ -936,17 +939,21 @@ impl<'m> PtzPipeline<'m> {
             _ => None,
         };
         if let Some(switched) = self.guard.observe(&self.guard_cfg, track_id, pedestrian, tr.velocity, ground_speed) {
-            let ev = self.sched.drop_follow_target(track_id, t_s, switched.reason());
+            let ev = match switched {
+                Switched::Reversed => self.sched.follow_target_turned(track_id, t_s, switched.reason()),
+                Switched::TooFast => self.sched.drop_follow_target(track_id, t_s, switched.reason()),
+            };
             self.push_schedule(ev);
         }
     }
 
     /// The follow job's steering (module docs): smoothed velocity, held zoom, a command every
-    /// `follow_command_interval_s` to the lead's prediction.
-    fn steer_follow(&mut self, t_s: f64, job: Job, tr: &OmniTrack, driver: &mut dyn PtzDriver, size: (f64, f64)) {
+    /// `follow_command_interval_s` to the lead's prediction. `velocity`: known, instead of the
+    /// track's recent steps (an estimate, not a track).
+    fn steer_follow(&mut self, t_s: f64, job: Job, tr: &OmniTrack, velocity: Option<Point2>, driver: &mut dyn PtzDriver, size: (f64, f64)) {
         let law = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).clamp(1.0, self.cfg.zoom_max);
         let w = self.cfg.follow_velocity_window;
-        let velocity = if w > 0 { self.motion.velocity(tr.id, w.div_ceil(2)) } else { None }.unwrap_or(tr.velocity);
+        let velocity = velocity.or_else(|| if w > 0 { self.motion.velocity(tr.id, w.div_ceil(2)) } else { None }).unwrap_or(tr.velocity);
         let mut aim = match self.follow.filter(|f| f.job == job) {
             Some(f) => f,
             None => {
@@ -1079,7 +1086,8 @@ impl<'m> PtzPipeline<'m> {
 
     fn steer(&mut self, t_s: f64, omni: &OmniFrame, driver: &mut dyn PtzDriver, (w, h): (f64, f64)) {
         let job = self.sched.job();
-        let track = job.track_id().and_then(|id| omni.tracks.iter().find(|t| t.id == id));
+        // A follow waiting for a successor holds the camera: its track is gone, or on another object.
+        let track = job.track_id().filter(|_| !self.sched.awaiting_successor()).and_then(|id| omni.tracks.iter().find(|t| t.id == id));
         match (job, track) {
             (Job::Idle, _) if !self.went_home => {
                 let home = self.cfg.home;
@@ -1123,7 +1131,12 @@ impl<'m> PtzPipeline<'m> {
                     }
                 }
             }
-            (Job::Follow { .. }, Some(tr)) => self.steer_follow(t_s, job, tr, driver, (w, h)),
+            (Job::Follow { .. }, Some(tr)) => self.steer_follow(t_s, job, tr, None, driver, (w, h)),
+            (Job::Follow { .. }, None) => {
+                if let Some(walker) = self.sched.turned_walker() {
+                    self.steer_follow(t_s, job, &walker, Some(walker.velocity), driver, (w, h));
+                }
+            }
             _ => {}
         }
     }

@@ -24,11 +24,14 @@
 //! for a new confirmed track, born since the lost one's last match, near where the lost one would
 //! be, and goes on with it (same start, same origin track; the successor carries the target class
 //! until its own is decided). The omni tracker loses walkers in merges and gaps and picks them up
-//! again a few frames later; the camera is still on the walker then.
+//! again a few frames later; the camera is still on the walker then. A pedestrian follow whose
+//! track turned round onto another object can likewise look for its walker under a track moving
+//! the walker's way (`follow_turn_handover_s`, off by default).
 
 use crate::class::ObjectClass;
-use crate::geom::Point2;
-use crate::omni::pipeline::{OmniEvent, OmniFrame};
+use crate::geom::{Point2, Rect};
+use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
+use crate::track::heading::HeadingCheck;
 use crate::track::tracker::TrackState;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
@@ -98,6 +101,17 @@ pub struct SchedulerConfig {
     /// right): `skip` 183 / 173, `last` 175 / 166, `queue` 167 / 162: more jobs for one camera
     /// cost more objects their view than the successors gain.
     pub split_successor_jobs: SplitSuccessorJobs,
+    /// How long a pedestrian follow whose track turned round (the omni tracker split it, or the
+    /// PTZ loop's follow guard saw the turn) looks for its walker under another track, seconds
+    /// (0: the follow ends at once). The turned track is on the object it met; the walker goes
+    /// on the way the track went before the turn, and is picked up by the nearest matched,
+    /// confirmed track moving that way near where the walker would be
+    /// (`follow_handover_radius_px`), born since the turn began. Meanwhile the camera goes on
+    /// where the walker should be. Off (0) by default: on seeds 201–204 (120 s, delay lead)
+    /// 0.5 s gave 4268 on-target frames against 4107 but 0.901 of the following frames on
+    /// target against 0.909 (1 s: 4290, 0.897). The follows it keeps go on into the crowd
+    /// that took their track, and displace the next target's follow (README).
+    pub follow_turn_handover_s: f64,
 }
 
 /// What a split's successor track gets ([`SchedulerConfig::split_successor_jobs`]).
@@ -128,6 +142,7 @@ impl Default for SchedulerConfig {
             follow_handover_s: 0.5,
             follow_handover_radius_px: 20.0,
             split_successor_jobs: SplitSuccessorJobs::Skip,
+            follow_turn_handover_s: 0.0,
         }
     }
 }
@@ -146,6 +161,9 @@ impl SchedulerConfig {
         }
         if !(self.follow_handover_s.is_finite() && self.follow_handover_s >= 0.0) {
             return bad("follow_handover_s", "must be ≥ 0");
+        }
+        if !(self.follow_turn_handover_s.is_finite() && self.follow_turn_handover_s >= 0.0) {
+            return bad("follow_turn_handover_s", "must be ≥ 0");
         }
         if !(self.follow_handover_radius_px.is_finite() && self.follow_handover_radius_px > 0.0) {
             return bad("follow_handover_radius_px", "must be > 0");
@@ -210,12 +228,68 @@ struct LastSeen {
     newest_id: u64,
 }
 
-/// A follow whose track was lost, waiting for a successor (`follow_handover_s`).
+/// A follow whose track was lost or turned round, waiting for a successor.
 #[derive(Debug, Clone, Copy)]
 struct Handover {
-    lost: LastSeen,
-    lost_s: f64,
+    from: HandoverFrom,
+    /// When the wait began.
+    since_s: f64,
 }
+
+/// Why a follow waits for a successor, and where its object should be.
+#[derive(Debug, Clone, Copy)]
+enum HandoverFrom {
+    /// The track was lost (`follow_handover_s`): a newer track near where it would be.
+    Lost(LastSeen),
+    /// The track turned round onto another object (`follow_turn_handover_s`).
+    TurnedRound(Walker),
+}
+
+/// Where a followed walker is estimated to be after its track turned round onto another object.
+#[derive(Debug, Clone, Copy)]
+struct Walker {
+    /// The track that turned round.
+    track_id: u64,
+    /// The walker's estimated position now, omni px, and its box size before the turn.
+    at: Point2,
+    size: (f64, f64),
+    /// Its velocity before the turn, px per omni frame.
+    velocity: Point2,
+    /// The turned track's split successor (on the other object, never a candidate).
+    split_successor: Option<u64>,
+    /// The highest track id alive when the turn began: the walker's successor is a newer track
+    /// (the older ones around it then were the objects of the encounter).
+    newest_id: u64,
+}
+
+impl HandoverFrom {
+    /// The track the follow lost.
+    fn track_id(&self) -> u64 {
+        match self {
+            HandoverFrom::Lost(l) => l.track_id,
+            HandoverFrom::TurnedRound(w) => w.track_id,
+        }
+    }
+}
+
+/// One omni frame of the followed object's path.
+#[derive(Debug, Clone, Copy)]
+struct PathPoint {
+    centroid: Point2,
+    /// Its track's box (w, h), omni px.
+    size: (f64, f64),
+    /// The highest track id alive then.
+    newest_id: u64,
+}
+
+/// The heading windows (omni frames) a turn is judged on ([`HeadingCheck::ROAD`]): the walker's
+/// velocity comes from the older one, and it was last under its track where the recent one began.
+const TURN: HeadingCheck = HeadingCheck::ROAD;
+/// A turned-round walker's successor moves the walker's way: the cosine between the two
+/// velocities is at least this.
+const TURN_SUCCESSOR_MIN_COS: f64 = 0.5;
+/// … at between these multiples of the walker's speed before the turn.
+const TURN_SUCCESSOR_SPEED_RATIO: (f64, f64) = (0.5, 2.0);
 
 #[derive(Debug, Clone, Copy)]
 struct Pending {
@@ -249,6 +323,11 @@ pub struct Scheduler {
     /// Live tracks the omni tracker started when it split a track at a turn (`OmniEvent::Split`):
     /// on the object the split track had switched to, so never a follow's successor.
     split_successors: BTreeSet<u64>,
+    /// The followed object's omni positions, one per omni frame, oldest first, over
+    /// [`TURN`]'s windows (kept across handovers: the same object), each with the newest track
+    /// id alive then; `path_origin` is the follow's origin track.
+    path: VecDeque<PathPoint>,
+    path_origin: Option<u64>,
 }
 
 impl Scheduler {
@@ -267,6 +346,8 @@ impl Scheduler {
             handover: None,
             successors: BTreeSet::new(),
             split_successors: BTreeSet::new(),
+            path: VecDeque::new(),
+            path_origin: None,
         })
     }
 
@@ -283,6 +364,19 @@ impl Scheduler {
     pub fn job(&self) -> Job {
         self.job
     }
+    /// Whether the follow job waits for a successor of its lost or turned track.
+    pub fn awaiting_successor(&self) -> bool {
+        self.handover.is_some()
+    }
+    /// While a follow whose track turned round looks for its walker: where the walker should be
+    /// now, as a track the camera can be steered to (the id of the track that turned; its box
+    /// size from before the turn; its velocity from before the turn). The camera goes on with
+    /// the walker instead of holding where the other object took the track.
+    pub fn turned_walker(&self) -> Option<OmniTrack> {
+        let Some(Handover { from: HandoverFrom::TurnedRound(w), .. }) = self.handover else { return None };
+        let (bw, bh) = w.size;
+        Some(OmniTrack::at_box(w.track_id, Rect::new(w.at.x - bw / 2.0, w.at.y - bh / 2.0, bw, bh), w.velocity))
+    }
     /// Track ids waiting for a classify job, oldest first.
     pub fn classify_queue(&self) -> Vec<u64> {
         self.classify_queue.iter().map(|p| p.track_id).collect()
@@ -295,7 +389,7 @@ impl Scheduler {
         let mut ev = Vec::new();
         if let Job::Follow { track_id, .. } = self.job {
             // A follow waiting for a successor has no live track to ask: it ends if the class changed.
-            let waiting = self.handover.is_some_and(|h| h.lost.track_id == track_id);
+            let waiting = self.handover.is_some_and(|h| h.from.track_id() == track_id);
             if (waiting && changed) || (!waiting && !self.is_target(track_id)) {
                 ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "target class changed" });
                 self.job = Job::Idle;
@@ -347,6 +441,19 @@ impl Scheduler {
         ev
     }
 
+    /// The followed track turned round (the PTZ loop's follow guard saw it): it is on an object
+    /// coming the other way. The track is never followed again; a pedestrian follow looks for
+    /// its walker under another track for `follow_turn_handover_s`
+    /// ([`Self::drop_follow_target`] when there is nothing to look from).
+    pub fn follow_target_turned(&mut self, track_id: u64, t_s: f64, reason: &'static str) -> Vec<ScheduleEvent> {
+        let following = matches!(self.job, Job::Follow { track_id: cur, .. } if cur == track_id);
+        if following && self.handover.is_none() && self.await_walker(track_id, None, t_s) {
+            self.rejected.insert(track_id);
+            return Vec::new();
+        }
+        self.drop_follow_target(track_id, t_s, reason)
+    }
+
     /// A queued track was classified while the PTZ served another job (it crossed the same
     /// view): it leaves the queue without a job of its own.
     pub fn classified_in_passing(&mut self, track_id: u64, t_s: f64) -> Vec<ScheduleEvent> {
@@ -365,8 +472,12 @@ impl Scheduler {
         for e in &frame.events {
             if let OmniEvent::Split { track_id, successor, .. } = *e {
                 self.split_successors.extend(successor);
-                if matches!(self.job, Job::Follow { track_id: cur, .. } if cur == track_id) {
-                    // Not a lost track to wait for: it had switched objects.
+                let following = matches!(self.job, Job::Follow { track_id: cur, .. } if cur == track_id);
+                // Not a lost track to wait for near where it was: it had switched objects.
+                if let (true, Some(Handover { from: HandoverFrom::TurnedRound(w), .. })) = (following, self.handover.as_mut()) {
+                    // The follow guard saw the turn first: already looking for the walker.
+                    w.split_successor = successor;
+                } else if following && !self.await_walker(track_id, successor, t_s) {
                     ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "the track turned round: it switched to an object coming the other way" });
                     self.job = Job::Idle;
                 }
@@ -473,13 +584,28 @@ impl Scheduler {
         }
     }
 
-    /// Keeps where the followed track was last matched to a blob.
+    /// Keeps where the followed track was last matched to a blob, and the followed object's path.
     fn note_followed(&mut self, frame: &OmniFrame) {
-        let Job::Follow { track_id, .. } = self.job else {
+        let Job::Follow { track_id, origin_track_id, .. } = self.job else {
             self.last_seen = None;
+            self.path.clear();
+            self.path_origin = None;
             return;
         };
+        if self.path_origin != Some(origin_track_id) {
+            self.path.clear();
+            self.path_origin = Some(origin_track_id);
+        }
+        // Waiting for a successor: the job's track is gone, or on another object.
+        if self.handover.is_some() {
+            return;
+        }
         let Some(t) = frame.tracks.iter().find(|t| t.id == track_id) else { return };
+        if self.path.len() == TURN.recent + TURN.older {
+            self.path.pop_front();
+        }
+        let newest_id = frame.tracks.iter().map(|t| t.id).max().unwrap_or(track_id);
+        self.path.push_back(PathPoint { centroid: t.centroid, size: (t.bbox.w, t.bbox.h), newest_id });
         self.last_seen = match (t.state, self.last_seen) {
             (TrackState::Confirmed, _) => {
                 let newest_id = frame.tracks.iter().map(|t| t.id).max().unwrap_or(track_id);
@@ -496,7 +622,32 @@ impl Scheduler {
     fn await_successor(&mut self, track_id: u64, t_s: f64) -> bool {
         let on = self.cfg.follow_handover_s > 0.0 && self.cfg.target_class == Some(ObjectClass::Pedestrian);
         let Some(lost) = self.last_seen.filter(|l| l.track_id == track_id && on) else { return false };
-        self.handover = Some(Handover { lost, lost_s: t_s });
+        self.handover = Some(Handover { from: HandoverFrom::Lost(lost), since_s: t_s });
+        true
+    }
+
+    /// Starts looking for the walker of `track_id`, which turned round onto another object
+    /// (`split_successor`: the tracker's new track on that object); false when there is nothing
+    /// to look from (off, not a pedestrian target, or too short a path).
+    ///
+    /// The turn is judged on [`TURN`]'s windows: the walker was under the track where the recent
+    /// window began, and goes on at the mean velocity of the older one.
+    fn await_walker(&mut self, track_id: u64, split_successor: Option<u64>, t_s: f64) -> bool {
+        let on = self.cfg.follow_turn_handover_s > 0.0 && self.cfg.target_class == Some(ObjectClass::Pedestrian);
+        let n = self.path.len();
+        // At least half the older window, for a velocity that is not noise.
+        if !on || n < TURN.recent + TURN.older / 2 {
+            return false;
+        }
+        let (first, PathPoint { centroid: turn, size, newest_id }) = (self.path[0].centroid, self.path[n - 1 - TURN.recent]);
+        let steps = (n - 1 - TURN.recent) as f64;
+        let velocity = Point2::new((turn.x - first.x) / steps, (turn.y - first.y) / steps);
+        if velocity.x.hypot(velocity.y) < TURN.min_speed_px {
+            return false;
+        }
+        let ahead = TURN.recent as f64;
+        let at = Point2::new(turn.x + velocity.x * ahead, turn.y + velocity.y * ahead);
+        self.handover = Some(Handover { from: HandoverFrom::TurnedRound(Walker { track_id, at, size, velocity, split_successor, newest_id }), since_s: t_s });
         true
     }
 
@@ -506,32 +657,78 @@ impl Scheduler {
     /// `follow_handover_s` ends the follow.
     fn hand_over(&mut self, t_s: f64, frame: &OmniFrame, ev: &mut Vec<ScheduleEvent>) {
         let Some(h) = self.handover.take() else { return };
-        let Job::Follow { track_id: lost_id, since_s, origin_track_id } = self.job else { return };
-        if lost_id != h.lost.track_id {
+        let Job::Follow { track_id: lost_id, .. } = self.job else { return };
+        if lost_id != h.from.track_id() {
             return;
         }
-        let lost = LastSeen { frames_ago: h.lost.frames_ago + 1, ..h.lost };
+        let lost = match h.from {
+            HandoverFrom::Lost(lost) => lost,
+            HandoverFrom::TurnedRound(walker) => return self.find_walker(t_s, frame, h.since_s, walker, ev),
+        };
+        let lost = LastSeen { frames_ago: lost.frames_ago + 1, ..lost };
         let ahead = lost.frames_ago as f64;
         let expected = Point2::new(lost.centroid.x + lost.velocity.x * ahead, lost.centroid.y + lost.velocity.y * ahead);
-        let other_class = |id: u64| matches!(self.classes.get(&id), Some(Some(c)) if Some(*c) != self.cfg.target_class);
-        let successor = frame
-            .tracks
-            .iter()
-            .filter(|t| t.id > lost.newest_id && t.state == TrackState::Confirmed && !self.rejected.contains(&t.id) && !self.split_successors.contains(&t.id) && !other_class(t.id))
-            .map(|t| (t.id, t.centroid.dist(expected)))
-            .filter(|&(_, d)| d <= self.cfg.follow_handover_radius_px)
-            .min_by(|a, b| a.1.total_cmp(&b.1));
-        if let Some((next, _)) = successor {
-            ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id: lost_id, t_s, reason: "track lost: handed over to a new track on its object" });
-            ev.push(ScheduleEvent::Started { kind: JobKind::Follow, track_id: next, t_s, reason: "took over a lost follow target" });
-            self.successors.insert(next);
-            self.job = Job::Follow { track_id: next, since_s, origin_track_id };
-        } else if t_s - h.lost_s >= self.cfg.follow_handover_s {
+        if let Some(next) = self.nearest_successor(frame, expected, |t| t.id > lost.newest_id && !self.split_successors.contains(&t.id)) {
+            let reasons = ("track lost: handed over to a new track on its object", "took over a lost follow target");
+            self.take_over(next, t_s, reasons, ev);
+        } else if t_s - h.since_s >= self.cfg.follow_handover_s {
             ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id: lost_id, t_s, reason: "track lost" });
             self.job = Job::Idle;
         } else {
-            self.handover = Some(Handover { lost, ..h });
+            self.handover = Some(Handover { from: HandoverFrom::Lost(lost), ..h });
         }
+    }
+
+    /// A follow whose track turned round: the matched confirmed track nearest to where the walker
+    /// would be now, moving its way, takes over (any track but the turned one and its split
+    /// successor, which are on the other object); none within `follow_turn_handover_s` ends it.
+    fn find_walker(&mut self, t_s: f64, frame: &OmniFrame, since_s: f64, walker: Walker, ev: &mut Vec<ScheduleEvent>) {
+        let Job::Follow { track_id: turned, .. } = self.job else { return };
+        let w = Walker { at: Point2::new(walker.at.x + walker.velocity.x, walker.at.y + walker.velocity.y), ..walker };
+        let speed = w.velocity.x.hypot(w.velocity.y);
+        // The walker's way and about its speed (a new track's first velocities are noisy: it
+        // may qualify a few frames later).
+        let moves_its_way = |v: Point2| {
+            let s = v.x.hypot(v.y);
+            let ratio = s / speed;
+            (TURN_SUCCESSOR_SPEED_RATIO.0..=TURN_SUCCESSOR_SPEED_RATIO.1).contains(&ratio) && (v.x * w.velocity.x + v.y * w.velocity.y) / (s * speed) >= TURN_SUCCESSOR_MIN_COS
+        };
+        let successor = self.nearest_successor(frame, w.at, |t| t.id > w.newest_id && t.id != turned && Some(t.id) != w.split_successor && moves_its_way(t.velocity));
+        if let Some(next) = successor {
+            let reasons = ("the track turned round: handed over to a track on its walker", "took over a follow target whose track turned round");
+            self.take_over(next, t_s, reasons, ev);
+            // Its last frames were on the other object.
+            self.path.clear();
+        } else if t_s - since_s >= self.cfg.follow_turn_handover_s {
+            ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id: turned, t_s, reason: "the track turned round: it switched to an object coming the other way" });
+            self.job = Job::Idle;
+        } else {
+            self.handover = Some(Handover { from: HandoverFrom::TurnedRound(w), since_s });
+        }
+    }
+
+    /// The matched, confirmed track nearest to `at`, within `follow_handover_radius_px`, that
+    /// `accept` takes: never a rejected one, nor one decided as another class than the target.
+    fn nearest_successor(&self, frame: &OmniFrame, at: Point2, accept: impl Fn(&OmniTrack) -> bool) -> Option<u64> {
+        let other_class = |id: u64| matches!(self.classes.get(&id), Some(Some(c)) if Some(*c) != self.cfg.target_class);
+        frame
+            .tracks
+            .iter()
+            .filter(|t| t.state == TrackState::Confirmed && !self.rejected.contains(&t.id) && !other_class(t.id) && accept(t))
+            .map(|t| (t.id, t.centroid.dist(at)))
+            .filter(|&(_, d)| d <= self.cfg.follow_handover_radius_px)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(id, _)| id)
+    }
+
+    /// Track `next` takes the follow over (same start, same origin track) and carries the
+    /// target class until its own is decided; `reasons`: the old track's finish, `next`'s start.
+    fn take_over(&mut self, next: u64, t_s: f64, reasons: (&'static str, &'static str), ev: &mut Vec<ScheduleEvent>) {
+        let Job::Follow { track_id, since_s, origin_track_id } = self.job else { return };
+        ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: reasons.0 });
+        ev.push(ScheduleEvent::Started { kind: JobKind::Follow, track_id: next, t_s, reason: reasons.1 });
+        self.successors.insert(next);
+        self.job = Job::Follow { track_id: next, since_s, origin_track_id };
     }
 
     /// Decided targets first, then provisional ones; within each, the smallest slew
@@ -735,6 +932,65 @@ pub(crate) mod tests {
             s.on_omni(0.0, &tracks(vec![walker(7, 101.0), walker(8, 300.0)], vec![split, entered(7), entered(8)]));
             assert_eq!(s.job().track_id(), Some(first), "{jobs:?}");
         }
+    }
+
+    #[test]
+    fn a_follow_whose_track_turned_round_goes_on_with_a_track_moving_the_walkers_way() {
+        use ObjectClass::Pedestrian;
+        let at = |id: u64, x: f64, vx: f64| OmniTrack::at_box(id, Rect::new(x - 5.0, 95.0, 10.0, 10.0), Point2::new(vx, 0.0));
+        // The tracker split the track (`split`), or the PTZ loop's follow guard saw the turn.
+        for split in [true, false] {
+            let cfg = SchedulerConfig { target_class: Some(Pedestrian), classify_enabled: false, follow_turn_handover_s: 1.0, ..Default::default() };
+            let mut s = Scheduler::new(cfg).unwrap();
+            let t = |frame: u32| frame as f64 * 0.04;
+            s.on_omni(0.0, &tracks(vec![at(4, 100.0, 1.0)], vec![classified(4, Pedestrian)]));
+            // Track 4 walks +x at 1 px/frame for 24 frames, then is on a walker coming the other
+            // way for 12: its walker would be at 124 + 12 = 136 at frame 36.
+            let mut x = 100.0;
+            for f in 1..=36 {
+                let v = if f <= 24 { 1.0 } else { -1.0 };
+                x += v;
+                s.on_omni(t(f), &tracks(vec![at(4, x, v), at(6, 300.0, 1.0)], Vec::new()));
+            }
+            let ev = if split {
+                let split = OmniEvent::Split { track_id: 4, frame: 37, successor: Some(7) };
+                s.on_omni(t(37), &tracks(vec![at(7, 111.0, -1.0), at(9, 137.0, -1.0)], vec![split, lost(4)]))
+            } else {
+                let mut ev = s.follow_target_turned(4, t(37), "turned round");
+                ev.extend(s.on_omni(t(37), &tracks(vec![at(4, 111.0, -1.0), at(9, 137.0, -1.0)], Vec::new())));
+                ev
+            };
+            // Track 9 stands where the walker would be (137) but comes the other way: no successor.
+            assert!(ev.is_empty(), "{ev:?}");
+            assert!(s.awaiting_successor());
+            // The camera is steered to where the walker should be, at its speed before the turn.
+            let walker = s.turned_walker().unwrap();
+            assert!((walker.centroid.x - 137.0).abs() < 1e-9 && (walker.centroid.y - 100.0).abs() < 1e-9, "{:?}", walker.centroid);
+            assert_eq!((walker.velocity.x, walker.bbox.w), (1.0, 10.0));
+            assert!(matches!(s.job(), Job::Follow { track_id: 4, .. }));
+            // A new track at 139 going +x, 1 px from where the walker would be at frame 38, takes
+            // over; track 6, right there too, was alive when the turn began: another object.
+            let turned = if split { 7 } else { 4 };
+            let ev = s.on_omni(t(38), &tracks(vec![at(turned, 110.0, -1.0), at(9, 136.0, -1.0), at(6, 138.0, 1.0), at(8, 139.0, 1.0)], Vec::new()));
+            assert!(matches!(ev[0], ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 4, reason: "the track turned round: handed over to a track on its walker", .. }), "{ev:?}");
+            assert!(matches!(ev[1], ScheduleEvent::Started { kind: JobKind::Follow, track_id: 8, .. }), "{ev:?}");
+            assert_eq!(s.job(), Job::Follow { track_id: 8, since_s: 0.0, origin_track_id: 4 });
+            assert!(!s.awaiting_successor() && s.turned_walker().is_none());
+        }
+        // Nobody moving the walker's way within `follow_turn_handover_s`: the follow ends.
+        let cfg = SchedulerConfig { target_class: Some(Pedestrian), classify_enabled: false, follow_turn_handover_s: 0.5, ..Default::default() };
+        let mut s = Scheduler::new(cfg).unwrap();
+        for f in 0..=36u32 {
+            let v = if f <= 24 { 1.0 } else { -1.0 };
+            s.on_omni(f as f64 * 0.04, &tracks(vec![at(4, 100.0 + v * f as f64, v)], if f == 0 { vec![classified(4, Pedestrian)] } else { Vec::new() }));
+        }
+        assert!(s.follow_target_turned(4, 1.5, "turned round").is_empty());
+        s.on_omni(1.96, &tracks(vec![at(4, 80.0, -1.0)], Vec::new()));
+        assert!(s.awaiting_successor(), "still looking at 0.46 s");
+        let ev = s.on_omni(2.04, &tracks(vec![at(4, 79.0, -1.0)], Vec::new()));
+        assert!(matches!(ev[0], ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 4, reason: "the track turned round: it switched to an object coming the other way", .. }), "{ev:?}");
+        assert_eq!(s.job(), Job::Idle, "and track 4 is not followed again");
+        assert!(Scheduler::new(SchedulerConfig { follow_turn_handover_s: f64::NAN, ..Default::default() }).is_err());
     }
 
     #[test]
