@@ -42,6 +42,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "split_successor_jobs" => c.scheduler.split_successor_jobs = serde_json::from_value(serde_json::Value::String(v.into()))?,
         "follow_handover_radius_px" => c.scheduler.follow_handover_radius_px = f()?,
         "follow_turn_handover_s" => c.scheduler.follow_turn_handover_s = f()?,
+        "classify_order" => c.scheduler.classify_order = serde_json::from_value(serde_json::Value::String(v.into()))?,
         "follow_pedestrian_max_speed_m_s" => c.follow_pedestrian_max_speed_m_s = f()?,
         "follow_speed_window" => c.follow_speed_window = v.parse()?,
         "follow_reversal_window" => c.follow_reversal_window = v.parse()?,

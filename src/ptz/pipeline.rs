@@ -62,7 +62,7 @@ use crate::ptz::entry::{direction_of, entry_aim, view_half_angles, zoom_to_fill,
 use crate::ptz::follow_guard::{FollowGuard, FollowGuardConfig, Switched};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::track_motion::TrackMotion;
-use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
+use crate::ptz::scheduler::{ClassifyOrder, Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
@@ -712,7 +712,8 @@ impl<'m> PtzPipeline<'m> {
         if self.cfg.follow_velocity_window > 0 {
             self.motion.observe(omni);
         }
-        if self.sched.config().follow_nearest_first && self.sched.config().target_class.is_some() {
+        let sc = self.sched.config();
+        if (sc.follow_nearest_first && sc.target_class.is_some()) || sc.classify_order == ClassifyOrder::Nearest {
             let from = self.pose.unwrap_or(self.cfg.home);
             let slews = omni
                 .tracks

@@ -112,6 +112,22 @@ pub struct SchedulerConfig {
     /// target against 0.909 (1 s: 4290, 0.897). The follows it keeps go on into the crowd
     /// that took their track, and displace the next target's follow (README).
     pub follow_turn_handover_s: f64,
+    /// Which queued classify job the camera serves next. Seeds 201–204, 120 s (objects with a
+    /// PTZ vote / hybrid answers right / system answers right): oldest 187 / 179 / 233, newest
+    /// 184 / 177 / 234, nearest 185 / 174 / 230. Oldest first stays.
+    pub classify_order: ClassifyOrder,
+}
+
+/// The order queued classify jobs are served in ([`SchedulerConfig::classify_order`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ClassifyOrder {
+    /// The one that entered the region first (its object leaves it first).
+    Oldest,
+    /// The newest (its object has the longest time left in the region).
+    Newest,
+    /// The one the camera reaches with the smallest slew ([`Scheduler::set_slew_deg`]).
+    Nearest,
 }
 
 /// What a split's successor track gets ([`SchedulerConfig::split_successor_jobs`]).
@@ -143,6 +159,7 @@ impl Default for SchedulerConfig {
             follow_handover_radius_px: 20.0,
             split_successor_jobs: SplitSuccessorJobs::Skip,
             follow_turn_handover_s: 0.0,
+            classify_order: ClassifyOrder::Oldest,
         }
     }
 }
@@ -749,8 +766,8 @@ impl Scheduler {
         pick(&mut self.follow_order.iter().copied()).or_else(|| pick(&mut self.provisional.keys().copied()))
     }
 
-    /// The oldest queued track still within its wait (split successors last with
-    /// [`SplitSuccessorJobs::Last`]); the ones that waited too long are skipped.
+    /// The queued track still within its wait that `classify_order` names (split successors last with [`SplitSuccessorJobs::Last`]); the
+    /// ones that waited too long are skipped.
     fn next_classify(&mut self, t_s: f64, ev: &mut Vec<ScheduleEvent>) -> Option<u64> {
         // The queue is in entry order: the expired ones are at its front.
         while let Some(p) = self.classify_queue.front().filter(|p| t_s - p.entered_s > self.cfg.classify_max_wait_s) {
@@ -758,8 +775,17 @@ impl Scheduler {
             self.classify_queue.pop_front();
         }
         let last = self.cfg.split_successor_jobs == SplitSuccessorJobs::Last;
-        let first = self.classify_queue.iter().position(|p| !(last && self.split_successors.contains(&p.track_id))).unwrap_or(0);
-        self.classify_queue.remove(first).map(|p| p.track_id)
+        let eligible = |p: &Pending| !(last && self.split_successors.contains(&p.track_id));
+        let chosen = match self.cfg.classify_order {
+            ClassifyOrder::Oldest => self.classify_queue.iter().position(eligible),
+            ClassifyOrder::Newest => self.classify_queue.iter().rposition(eligible),
+            ClassifyOrder::Nearest => {
+                let slew = |p: &Pending| self.slew_deg.get(&p.track_id).copied().unwrap_or(f64::INFINITY);
+                // min_by keeps the first (oldest) of equal slews.
+                self.classify_queue.iter().enumerate().filter(|(_, p)| eligible(p)).min_by(|a, b| slew(a.1).total_cmp(&slew(b.1))).map(|(k, _)| k)
+            }
+        };
+        self.classify_queue.remove(chosen.unwrap_or(0)).map(|p| p.track_id)
     }
 
     /// Chooses the job for now by the policy (see the module docs).
@@ -1028,6 +1054,19 @@ pub(crate) mod tests {
         let ev = s.on_omni(6.5, &frame(&[1, 2, 3], vec![]));
         assert!(ev.iter().any(|e| matches!(e, ScheduleEvent::Finished { track_id: 3, reason: "classify time limit", .. })));
         assert_eq!(s.job(), Job::Idle);
+    }
+
+    #[test]
+    fn the_classify_order_names_the_next_queued_job() {
+        for (order, second) in [(ClassifyOrder::Nearest, 3), (ClassifyOrder::Oldest, 2), (ClassifyOrder::Newest, 3)] {
+            let mut s = Scheduler::new(SchedulerConfig { classify_order: order, ..Default::default() }).unwrap();
+            s.set_slew_deg(BTreeMap::from([(1, 10.0), (2, 50.0), (3, 5.0)]));
+            s.on_omni(0.0, &frame(&[1, 2, 3], vec![entered(1)]));
+            s.on_omni(0.1, &frame(&[1, 2, 3], vec![entered(2), entered(3)]));
+            assert_eq!(s.job().track_id(), Some(1), "the camera was free: 1 first");
+            s.classify_done(1, 0.5, "object crossed the view");
+            assert_eq!(s.job().track_id(), Some(second), "{order:?}");
+        }
     }
 
     #[test]
