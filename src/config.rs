@@ -21,6 +21,8 @@
 //! target_class = "car"         # omit for none
 //! follow = true
 //! zoom_follow = true
+//! follow_turn_handover_s = 0.0 # > 0: a walker's follow outlives its track turning onto another
+//!                              # object (longer follows, fewer frames on target; see README)
 //! point_zoom = 2.0             # zoom for operator "point here" commands
 //! manual_hold_s = 10.0         # scheduled jobs wait this long after an operator command
 //! mount_height_m = 4.5         # PTZ height above the road (a real PTZ; the simulated one's is known)
@@ -122,6 +124,9 @@ pub struct RawPtz {
     pub follow: Option<bool>,
     pub zoom_follow: Option<bool>,
     pub classify: Option<bool>,
+    /// Seconds a pedestrian follow whose track turned round looks for its walker
+    /// (`SchedulerConfig::follow_turn_handover_s`; 0, the default, ends it at once).
+    pub follow_turn_handover_s: Option<f64>,
     pub point_zoom: Option<f64>,
     pub manual_hold_s: Option<f64>,
     pub driver: Option<PtzDriverKind>,
@@ -448,6 +453,7 @@ impl Config {
             classify_enabled: p.classify.unwrap_or(defaults.classify_enabled),
             follow_enabled: p.follow.unwrap_or(defaults.follow_enabled),
             target_class: p.target_class.or(defaults.target_class),
+            follow_turn_handover_s: p.follow_turn_handover_s.unwrap_or(defaults.follow_turn_handover_s),
             ..defaults
         };
         scheduler.validate().map_err(|e| invalid("ptz", e.to_string()))?;
@@ -668,6 +674,8 @@ mod tests {
         assert_eq!(c.omni.size, Some((640, 480)));
         assert_eq!(c.omni.region_half_deg, Some(45.0));
         assert!(!c.omni.colour, "grey unless asked");
+        assert_eq!(c.ptz.scheduler.follow_turn_handover_s, 0.0, "off unless asked");
+        assert_eq!(parse("[ptz]\nfollow_turn_handover_s = 0.5").unwrap().ptz.scheduler.follow_turn_handover_s, 0.5);
         assert!(parse("[omni]\ncolour = true").unwrap().omni.colour);
         let e = parse("[omni]\ncolour = \"yes\"").unwrap_err().to_string();
         assert!(e.contains("colour"), "{e}");
@@ -680,6 +688,7 @@ mod tests {
             ("[omni]\nwidth = 640\nheight = 480", "omni.width"),
             ("[omni]\nregion_half_deg = 0", "omni.region_half_deg"),
             ("[ptz]\nmount_height_m = -1.0", "ptz.mount_height_m"),
+            ("[ptz]\nfollow_turn_handover_s = -0.5", "follow_turn_handover_s"),
             ("[omni]\nlooping = true", "omni.looping"),
         ] {
             let e = parse(text).unwrap_err().to_string();
