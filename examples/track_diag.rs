@@ -120,7 +120,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let best_gt = |truth: &hybridcam::sim::truth::FrameTruth, b: &Rect| {
         truth.objects.iter().filter_map(|o| o.omni_bbox.map(|g| (o.id as u64, g.iou(b)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0)
     };
-    let mut splits_log: Vec<(u64, u64, Option<u64>, Option<u64>)> = Vec::new();
+    let mut splits_log: Vec<(u64, Option<u64>, Option<u64>)> = Vec::new(); // frame, before, now
     for i in 0..frames {
         sim.render_omni(&mut frame);
         let out = pipeline.process_bgr(&frame)?.clone();
@@ -145,7 +145,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 n.into_iter().max_by_key(|x| x.1).map(|x| x.0)
             });
             let now = su.tracks.iter().find(|t| t.age == 1 && t.detection.is_some()).and_then(|t| best_gt(&truth, &t.bbox));
-            splits_log.push((i, id.lost, before, now));
+            splits_log.push((i, before, now));
             match (before, now) {
                 (Some(a), Some(b)) if a != b => c.splits_on_switch += 1,
                 (Some(_), Some(_)) => c.splits_same_object += 1,
@@ -349,11 +349,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("{c:#?}");
     // Splits on a switch that pair up: two tracks that swapped objects head-on (each one's
     // object before its turn is the other's after).
-    let on_switch: Vec<_> = splits_log.iter().filter_map(|&(f, t, b, n)| Some((f, t, b?, n?))).filter(|x| x.2 != x.3).collect();
+    let on_switch: Vec<_> = splits_log.iter().filter_map(|&(f, b, n)| Some((f, b?, n?))).filter(|x| x.1 != x.2).collect();
     let swaps = on_switch
         .iter()
         .enumerate()
-        .filter(|(k, a)| on_switch.iter().skip(k + 1).any(|b| b.0.abs_diff(a.0) <= 24 && a.2 == b.3 && a.3 == b.2))
+        .filter(|(k, a)| on_switch.iter().skip(k + 1).any(|b| b.0.abs_diff(a.0) <= 24 && a.1 == b.2 && a.2 == b.1))
         .count();
     println!("splits on a switch: {}, swapped pairs among them: {swaps}", on_switch.len());
     Ok(())

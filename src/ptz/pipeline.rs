@@ -1087,7 +1087,8 @@ impl<'m> PtzPipeline<'m> {
 
     fn steer(&mut self, t_s: f64, omni: &OmniFrame, driver: &mut dyn PtzDriver, (w, h): (f64, f64)) {
         let job = self.sched.job();
-        // A follow waiting for a successor holds the camera: its track is gone, or on another object.
+        // A follow waiting for a successor steers by no track (it is gone, or on another object):
+        // the camera holds, or after a turn goes on where the walker should be.
         let track = job.track_id().filter(|_| !self.sched.awaiting_successor()).and_then(|id| omni.tracks.iter().find(|t| t.id == id));
         match (job, track) {
             (Job::Idle, _) if !self.went_home => {

@@ -624,10 +624,7 @@ impl Scheduler {
         let newest_id = frame.tracks.iter().map(|t| t.id).max().unwrap_or(track_id);
         self.path.push_back(PathPoint { centroid: t.centroid, size: (t.bbox.w, t.bbox.h), newest_id });
         self.last_seen = match (t.state, self.last_seen) {
-            (TrackState::Confirmed, _) => {
-                let newest_id = frame.tracks.iter().map(|t| t.id).max().unwrap_or(track_id);
-                Some(LastSeen { track_id, centroid: t.centroid, velocity: t.velocity, frames_ago: 0, newest_id })
-            }
+            (TrackState::Confirmed, _) => Some(LastSeen { track_id, centroid: t.centroid, velocity: t.velocity, frames_ago: 0, newest_id }),
             (_, Some(l)) if l.track_id == track_id => Some(LastSeen { frames_ago: l.frames_ago + 1, ..l }),
             _ => None,
         };
