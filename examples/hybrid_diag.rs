@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example hybrid_diag -- SECONDS SEED [MODELS_DIR] [KEY=VALUE…]`
 //! (`loop.NAME=VALUE` PTZ-loop settings, `tracker.share_blobs` / `tracker.box_model` /
-//! `tracker.split_off` / `tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX` /
+//! `tracker.split_off` / `tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX` / `tracker.split_speed_ratio=R` /
 //! `abl.colour` omni switches, anything else a scenario key; `KNN=FILE` in the environment for a
 //! kNN model trained for another background model).
 
@@ -89,12 +89,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "tracker.split_on_reversal" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::SPLIT,
             "tracker.split_off" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::OFF,
             "abl.colour" => omni.abl.colour = true,
+            other if other.starts_with("tracker.split_speed_ratio=") => omni.tracker.split_on_reversal.speed_ratio = other["tracker.split_speed_ratio=".len()..].parse()?,
             other => match other.strip_prefix("tracker.split=") {
                 // RECENT,OLDER,COS,MIN_SPEED_PX
                 Some(v) => {
                     let f: Vec<&str> = v.split(',').collect();
                     let [r, o, c, m] = f[..] else { return Err("tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX".into()) };
-                    omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck { recent: r.parse()?, older: o.parse()?, cos: c.parse()?, min_speed_px: m.parse()? };
+                    omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck { recent: r.parse()?, older: o.parse()?, cos: c.parse()?, min_speed_px: m.parse()?, ..omni.tracker.split_on_reversal };
                 }
                 None => return Err(format!("unknown tracker switch {other}").into()),
             },

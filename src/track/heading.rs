@@ -24,12 +24,19 @@ pub struct HeadingCheck {
     /// Both means must be at least this fast (px per frame): a slow or far object's velocity is
     /// mostly noise, and its direction means nothing.
     pub min_speed_px: f64,
+    /// Also switched when one mean is more than this many times as fast as the other, the
+    /// faster at least `min_speed_px` (0: off): a walker's track on a car, or the reverse. Off
+    /// everywhere: as a tracker split, 3 raised the hybrid answers right among objects with a PTZ
+    /// vote (seeds 201–204: 169 / 171 against 179 / 187; held out 205–208: 162 / 173 against
+    /// 171 / 186) by splitting tracks rather than by finding switches. On seed 201, 20 of its
+    /// 48 extra splits were on the same object, and IDF1 fell from 0.541 to 0.522 (README).
+    pub speed_ratio: f64,
 }
 
 impl HeadingCheck {
     /// The windows and thresholds chosen for the PTZ follow guard on the simulated site's follow
     /// traces (documented on `PtzLoopConfig::follow_reversal_window`), switched on.
-    pub const ROAD: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3 };
+    pub const ROAD: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3, speed_ratio: 0.0 };
     /// The omni tracker's split (`TrackerConfig::split_on_reversal`): the road check for tracks
     /// at least 0.6 px/frame fast. On every track, not only a followed one, the slow ones' turns
     /// are more often noise than a switch: with 0.3, seeds 201–204 gave 173 right hybrid answers
@@ -53,6 +60,9 @@ impl HeadingCheck {
         }
         if !(self.min_speed_px.is_finite() && self.min_speed_px >= 0.0) {
             return Some(("min_speed_px", "must be finite and ≥ 0"));
+        }
+        if !(self.speed_ratio == 0.0 || (self.speed_ratio.is_finite() && self.speed_ratio > 1.0)) {
+            return Some(("speed_ratio", "must be 0 (off) or > 1"));
         }
         None
     }
@@ -89,10 +99,9 @@ impl HeadingWindow {
         let old = mean(self.velocities.iter().take(check.older));
         let new = mean(self.velocities.iter().skip(check.older));
         let (a, b) = (old.x.hypot(old.y), new.x.hypot(new.y));
-        if a < check.min_speed_px || b < check.min_speed_px || a < 1e-9 || b < 1e-9 {
-            return false;
-        }
-        let turned = (old.x * new.x + old.y * new.y) / (a * b) < check.cos;
+        let jumped = check.speed_ratio > 0.0 && a.max(b) >= check.min_speed_px && a.max(b) > check.speed_ratio * a.min(b);
+        let slow = a < check.min_speed_px || b < check.min_speed_px || a < 1e-9 || b < 1e-9;
+        let turned = jumped || (!slow && (old.x * new.x + old.y * new.y) / (a * b) < check.cos);
         if turned {
             self.velocities.clear();
         }
@@ -132,5 +141,20 @@ mod tests {
         assert!(HeadingCheck { older: 0, ..CHECK }.problem().is_some());
         assert!(HeadingCheck { cos: f64::NAN, ..CHECK }.problem().is_some());
         assert_eq!(CHECK.problem(), None);
+    }
+
+    #[test]
+    fn a_speed_jump_is_a_switch_only_when_asked() {
+        let jumps = |check: &HeadingCheck, after: f64| {
+            let mut w = HeadingWindow::default();
+            (0..200).filter(|&k| w.observe(check, Point2::new(if k < 60 { 0.8 } else { after }, 0.0))).collect::<Vec<usize>>()
+        };
+        let check = HeadingCheck { speed_ratio: 3.0, ..CHECK };
+        // A walker's track (0.8 px/frame) goes on at 6 px/frame the same way: once 4 of the
+        // recent 12 frames are fast, their mean is over 3 × 0.8.
+        assert_eq!(jumps(&check, 6.0), vec![63]);
+        assert!(jumps(&CHECK, 6.0).is_empty(), "off in the road check");
+        assert!(jumps(&check, 1.2).is_empty(), "speeding up by half is no jump");
+        assert!(HeadingCheck { speed_ratio: 0.5, ..CHECK }.problem().is_some());
     }
 }
