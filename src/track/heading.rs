@@ -29,7 +29,8 @@ pub struct HeadingCheck {
     /// everywhere: as a tracker split, 3 raised the hybrid answers right among objects with a PTZ
     /// vote (seeds 201–204: 169 / 171 against 179 / 187; held out 205–208: 162 / 173 against
     /// 171 / 186) by splitting tracks rather than by finding switches. On seed 201, 20 of its
-    /// 48 extra splits were on the same object, and IDF1 fell from 0.541 to 0.522 (README).
+    /// 63 splits were on the same object (1 of 32 without it), and IDF1 fell from 0.541 to
+    /// 0.522 (README).
     pub speed_ratio: f64,
 }
 
