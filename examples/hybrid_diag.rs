@@ -89,7 +89,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "tracker.split_on_reversal" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::SPLIT,
             "tracker.split_off" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::OFF,
             "abl.colour" => omni.abl.colour = true,
-            other if other.starts_with("tracker.split_speed_ratio=") => omni.tracker.split_on_reversal.speed_ratio = other["tracker.split_speed_ratio=".len()..].parse()?,
+            other if other.starts_with("tracker.split_speed_ratio=") => {
+                let v = other.strip_prefix("tracker.split_speed_ratio=").unwrap_or_default();
+                omni.tracker.split_on_reversal.speed_ratio = v.parse()?;
+            }
             other => match other.strip_prefix("tracker.split=") {
                 // RECENT,OLDER,COS,MIN_SPEED_PX
                 Some(v) => {

@@ -813,7 +813,8 @@ mod tests {
             let mut tr = Tracker::new(cfg).unwrap();
             (0..120).map(|f| tr.update(&[det(x(f), 200.0, 0)])).collect::<Vec<_>>()
         };
-        let splits: Vec<(usize, TrackSplit)> = run(TrackerConfig::default())
+        let updates = run(TrackerConfig::default());
+        let splits: Vec<(usize, TrackSplit)> = updates
             .iter()
             .enumerate()
             .flat_map(|(f, u)| u.split.iter().map(move |s| (f, *s)))
@@ -823,7 +824,6 @@ mod tests {
         assert!((62..75).contains(&f), "split at frame {f}");
         assert_eq!(s.lost, 1);
         assert_eq!(s.successor, Some(2));
-        let updates = run(TrackerConfig::default());
         assert!(updates[f].lost.contains(&1));
         let after = &updates[f + 5].tracks;
         assert_eq!(after.iter().map(|t| (t.id, t.state)).collect::<Vec<_>>(), vec![(2, TrackState::Confirmed)]);
