@@ -1153,16 +1153,22 @@ impl PtzActor<'_> {
                 let ev = self.scheduler.classify_done(track_id, self.t_s, "object left the region");
                 self.schedule_events(ev);
             }
-            (Job::Classify { .. } | Job::Follow { .. }, Some(t)) => {
+            (Job::Classify { .. } | Job::Follow { .. } | Job::Standby { .. }, Some(t)) => {
                 let classify = matches!(job, Job::Classify { .. });
+                let holds = !matches!(job, Job::Follow { .. });
                 // A classify job aims once, ahead of the object (half a second of its omni motion),
-                // and holds still; a follow job re-aims whenever the camera has settled.
+                // and holds still, as a standby does where its object will leave the region; a
+                // follow job re-aims whenever the camera has settled.
                 let fresh = self.commanded.is_none_or(|(_, j, _)| j != job);
                 let settled = !self.status.is_some_and(|s| s.moving);
-                if !(fresh || (!classify && settled)) {
+                if !(fresh || (!holds && settled)) {
                     return;
                 }
-                let ahead = if classify { 0.5 * self.camera.fps() } else { 0.0 };
+                let ahead = match job {
+                    Job::Classify { .. } => 0.5 * self.camera.fps(),
+                    Job::Standby { .. } => t.exit_frames.unwrap_or(0.0),
+                    _ => 0.0,
+                };
                 let p = Point2::new(t.centroid.x + ahead * t.velocity.x, t.centroid.y + ahead * t.velocity.y);
                 let Some((pan, tilt)) = self.aim.pan_tilt(p).or_else(|| self.aim.pan_tilt(t.centroid)) else { return };
                 let area = t.bbox.area();
@@ -1283,6 +1289,7 @@ impl PtzActor<'_> {
                 Job::Idle => PtzMode::Idle,
                 Job::Classify { .. } => PtzMode::Classify,
                 Job::Follow { .. } => PtzMode::Follow,
+                Job::Standby { .. } => PtzMode::Standby,
             }
         };
         let cfg = self.sched().config();

@@ -23,6 +23,7 @@
 //! zoom_follow = true
 //! follow_turn_handover_s = 0.0 # > 0: a walker's follow outlives its track turning onto another
 //!                              # object (longer follows, fewer frames on target; see README)
+//! follow_standby_s = 1.5       # wait where a likely target will leave the region (0: off)
 //! point_zoom = 2.0             # zoom for operator "point here" commands
 //! manual_hold_s = 10.0         # scheduled jobs wait this long after an operator command
 //! mount_height_m = 4.5         # PTZ height above the road (a real PTZ; the simulated one's is known)
@@ -127,6 +128,9 @@ pub struct RawPtz {
     /// Seconds a pedestrian follow whose track turned round looks for its walker
     /// (`SchedulerConfig::follow_turn_handover_s`; 0, the default, ends it at once).
     pub follow_turn_handover_s: Option<f64>,
+    /// Seconds before a likely target leaves the region that the camera goes to wait where it
+    /// will (`SchedulerConfig::follow_standby_s`; 0: off).
+    pub follow_standby_s: Option<f64>,
     pub point_zoom: Option<f64>,
     pub manual_hold_s: Option<f64>,
     pub driver: Option<PtzDriverKind>,
@@ -454,6 +458,7 @@ impl Config {
             follow_enabled: p.follow.unwrap_or(defaults.follow_enabled),
             target_class: p.target_class.or(defaults.target_class),
             follow_turn_handover_s: p.follow_turn_handover_s.unwrap_or(defaults.follow_turn_handover_s),
+            follow_standby_s: p.follow_standby_s.unwrap_or(defaults.follow_standby_s),
             ..defaults
         };
         scheduler.validate().map_err(|e| invalid("ptz", e.to_string()))?;
@@ -676,6 +681,8 @@ mod tests {
         assert!(!c.omni.colour, "grey unless asked");
         assert_eq!(c.ptz.scheduler.follow_turn_handover_s, 0.0, "off unless asked");
         assert_eq!(parse("[ptz]\nfollow_turn_handover_s = 0.5").unwrap().ptz.scheduler.follow_turn_handover_s, 0.5);
+        assert_eq!(c.ptz.scheduler.follow_standby_s, 1.5, "on by default");
+        assert_eq!(parse("[ptz]\nfollow_standby_s = 0").unwrap().ptz.scheduler.follow_standby_s, 0.0);
         assert!(parse("[omni]\ncolour = true").unwrap().omni.colour);
         let e = parse("[omni]\ncolour = \"yes\"").unwrap_err().to_string();
         assert!(e.contains("colour"), "{e}");
@@ -689,6 +696,7 @@ mod tests {
             ("[omni]\nregion_half_deg = 0", "omni.region_half_deg"),
             ("[ptz]\nmount_height_m = -1.0", "ptz.mount_height_m"),
             ("[ptz]\nfollow_turn_handover_s = -0.5", "follow_turn_handover_s"),
+            ("[ptz]\nfollow_standby_s = -1", "follow_standby_s"),
             ("[omni]\nlooping = true", "omni.looping"),
         ] {
             let e = parse(text).unwrap_err().to_string();

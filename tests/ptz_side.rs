@@ -143,6 +143,7 @@ mod ptz_loop {
                 frame_class: None,
                 class: None,
                 votes: [0; 4],
+                exit_frames: None,
                 blob: None,
             });
         }

@@ -208,6 +208,8 @@ pub enum PtzMode {
     Idle,
     Classify,
     Follow,
+    /// Waiting where a likely follow target will leave the classification region.
+    Standby,
     /// Holding an operator's point command.
     Manual,
 }

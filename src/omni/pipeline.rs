@@ -113,6 +113,10 @@ pub struct OmniTrack {
     pub class: Option<ObjectClass>,
     /// Region votes so far, indexed by [`ObjectClass::index`].
     pub votes: [u32; 4],
+    /// Omni frames until the track, inside the region and undecided, should leave it (where its
+    /// class is decided) at its current velocity ([`RegionConfig::frames_to_exit`]); `None`
+    /// otherwise, or when it is not moving outwards.
+    pub exit_frames: Option<f64>,
     /// Index of the matched blob in [`OmniPipeline::blobs`] this frame.
     pub blob: Option<usize>,
 }
@@ -133,6 +137,7 @@ impl OmniTrack {
             frame_class: None,
             class: None,
             votes: [0; 4],
+            exit_frames: None,
             blob: None,
         }
     }
@@ -390,6 +395,7 @@ impl<'m> OmniPipeline<'m> {
                 frame_class: None,
                 class: None,
                 votes: [0; 4],
+                exit_frames: None,
                 blob,
             };
             if r.state != TrackState::Tentative {
@@ -429,6 +435,10 @@ impl<'m> OmniPipeline<'m> {
                 }
                 track.class = slot.vote.decided().flatten();
                 track.votes = slot.vote.votes();
+                if in_region && slot.vote.decided().is_none() {
+                    let next = Point2::new(r.position.x + r.velocity.x, r.position.y + r.velocity.y);
+                    track.exit_frames = self.region.frames_to_exit(theta, azimuth_deg(next, self.cfg.center, self.cfg.road_normal_deg));
+                }
             }
             self.out.tracks.push(track);
         }

@@ -46,6 +46,17 @@ impl RegionConfig {
         let limit = if was_inside { self.half_angle_deg + self.hysteresis_deg.max(0.0) } else { self.half_angle_deg };
         wrap_deg(theta_deg).abs() <= limit
     }
+
+    /// Frames until a track inside, at θ now and `theta_next_deg` one frame on at its current
+    /// velocity, crosses the exit threshold (`half_angle_deg + hysteresis_deg`), where its omni
+    /// class is decided; `None` when it is not moving outwards. A linear extrapolation of θ:
+    /// refined every frame, so it is exact as the exit nears.
+    pub fn frames_to_exit(&self, theta_deg: f64, theta_next_deg: f64) -> Option<f64> {
+        let (now, next) = (wrap_deg(theta_deg), wrap_deg(theta_next_deg));
+        let outwards = (next.abs() - now.abs()).max(0.0);
+        let limit = self.half_angle_deg + self.hysteresis_deg.max(0.0);
+        (outwards > 1e-9 && now.abs() <= limit).then(|| (limit - now.abs()) / outwards)
+    }
 }
 
 /// Why a track's omni class was decided.
@@ -187,6 +198,17 @@ mod tests {
     use DecisionCause::*;
     use ObjectClass::*;
     use RegionTransition::*;
+
+    #[test]
+    fn frames_to_exit_counts_outward_motion_to_the_exit_threshold() {
+        let r = RegionConfig::default();
+        assert_eq!(r.frames_to_exit(21.0, 21.5), Some(20.0), "10° to 31° at 0.5° a frame");
+        assert_eq!(r.frames_to_exit(-21.0, -22.0), Some(10.0), "either side");
+        assert_eq!(r.frames_to_exit(21.0, 20.5), None, "moving inwards");
+        assert_eq!(r.frames_to_exit(21.0, 21.0), None, "standing");
+        assert_eq!(r.frames_to_exit(40.0, 41.0), None, "outside");
+        assert_eq!(r.frames_to_exit(359.0, 358.0), Some(30.0), "wrapped: -1° to -2°");
+    }
 
     #[test]
     fn region_boundary_hysteresis_and_wrapping() {

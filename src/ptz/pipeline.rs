@@ -604,7 +604,7 @@ impl<'m> PtzPipeline<'m> {
         if let ForegroundResult::Ready { blob } = r {
             match (blob, self.sched.job()) {
                 (_, Job::Classify { track_id, .. }) => self.classify_in_view(frame, omni, Some(track_id))?,
-                (_, Job::Idle) if self.cfg.classify_hold_zoom_ratio.is_some() => self.classify_in_view(frame, omni, None)?,
+                (_, Job::Idle | Job::Standby { .. }) if self.cfg.classify_hold_zoom_ratio.is_some() => self.classify_in_view(frame, omni, None)?,
                 (Some(b), Job::Follow { track_id, .. }) => {
                     self.last_blob = Some(b.bbox);
                     self.blob_gone = 0;
@@ -988,6 +988,34 @@ impl<'m> PtzPipeline<'m> {
         }
     }
 
+    /// A standby job's pose: where its track should be when it leaves the region (its ground
+    /// path, [`GroundTrack`], at the scheduler's exit time plus the camera's response latency,
+    /// when the follow's first command takes effect), at the zoom the follow will start with.
+    /// The camera moves there and holds; it moves again only when that point has drifted by more
+    /// than a quarter of the view's half-width (the exit time is refined every omni frame).
+    fn steer_standby(&mut self, t_s: f64, job: Job, tr: &OmniTrack, driver: &mut dyn PtzDriver, (w, h): (f64, f64)) {
+        let Some(exit_s) = self.sched.standby_exit_s() else { return };
+        let Some(g) = GroundTrack::of(self.lut, tr, self.cfg.fps) else { return };
+        let (pan, tilt) = direction_of(g.at(exit_s + self.delay.follow_horizon_s(0.0)));
+        let zoom = if self.cfg.follow_zoom {
+            (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).clamp(1.0, self.cfg.zoom_max)
+        } else {
+            self.pose.map_or(1.0, |p| p.zoom)
+        };
+        let pose = PtzPose::new(pan, tilt, zoom);
+        if self.aimed_for == Some(job) {
+            let (half_h, _) = view_half_angles(self.cfg.hfov_1x_deg, zoom, w, h);
+            let drift = self.target.map_or(f64::INFINITY, |t| pose_distance_deg(t, pose));
+            if drift <= half_h / 4.0 || self.was_moving {
+                return;
+            }
+        }
+        if self.command(t_s, pose, driver) {
+            self.aimed_for = Some(job);
+            self.went_home = false;
+        }
+    }
+
     /// The delay-aware follow aim, predicted on the ground ([`GroundTrack`], with the follow's
     /// smoothed velocity) to now + [`DelayEstimator::follow_horizon_s`] of the slew, iterated to
     /// its fixed point like [`LeadMode::aim`]. A linear prediction in omni pixels — what the
@@ -1134,6 +1162,7 @@ impl<'m> PtzPipeline<'m> {
                 }
             }
             (Job::Follow { .. }, Some(tr)) => self.steer_follow(t_s, job, tr, None, driver, (w, h)),
+            (Job::Standby { .. }, Some(tr)) => self.steer_standby(t_s, job, tr, driver, (w, h)),
             (Job::Follow { .. }, None) => {
                 if let Some(walker) = self.sched.turned_walker() {
                     self.steer_follow(t_s, job, &walker, Some(walker.velocity), driver, (w, h));
@@ -1365,6 +1394,7 @@ mod follow_tests {
                     frame_class: None,
                     class: Some(ObjectClass::Pedestrian),
                     votes: [0; 4],
+                    exit_frames: None,
                     blob: None,
                 });
                 if k == 25 {
@@ -1390,6 +1420,62 @@ mod follow_tests {
             response_latency_s: ptz.delay_model().response_latency_s(),
             responses: ptz.delay_model().responses_seen(),
         }
+    }
+
+    /// A walker whose region votes name the target crosses the region at 1 px/frame and leaves
+    /// it (its class decided) at frame 100, 54° of pan from home; returns the camera's pan error
+    /// to the walker on the follow's first frame and the commands sent while it stood by.
+    fn standby_run(standby_s: f64) -> (f64, usize) {
+        let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
+        let lut = linear_lut();
+        let home = PtzPose::new(0.0, -30.0, 1.0);
+        let mut cfg = PtzLoopConfig { home, follow_zoom: false, ..Default::default() };
+        cfg.scheduler.target_class = Some(ObjectClass::Pedestrian);
+        cfg.scheduler.follow_standby_s = standby_s;
+        let clock = SimClock::new(0.0);
+        let mut driver = Recording(SimPtzDriver::builder(clock.clone()).dynamics(PtzDynamics::default()).home(home).build().unwrap(), Vec::new());
+        let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+        let frame = BgrImage::new(64, 48);
+        let (mut standby_commands, mut first_follow_err) = (0, None);
+        for k in 0..110u64 {
+            let t = k as f64 / 25.0;
+            clock.set(t);
+            let c = Point2::new(300.0 + k as f64, 240.0);
+            let decided = k >= 100;
+            let mut votes = [0; 4];
+            votes[ObjectClass::Pedestrian.index()] = (k as u32 / 4).min(12);
+            let track = OmniTrack {
+                bbox: Rect::new(c.x - 4.0, c.y - 8.0, 8.0, 16.0),
+                centroid: c,
+                velocity: Point2::new(1.0, 0.0),
+                in_region: !decided,
+                class: decided.then_some(ObjectClass::Pedestrian),
+                votes,
+                exit_frames: (!decided).then(|| (100 - k) as f64),
+                ..crate::ptz::scheduler::tests::track(7)
+            };
+            let events = if k == 100 { vec![OmniEvent::Classified { track_id: 7, frame: k, class: Some(ObjectClass::Pedestrian), votes }] } else { Vec::new() };
+            let omni = OmniFrame { frame: k, tracks: vec![track], events };
+            let status = driver.status();
+            let before = driver.1.len();
+            ptz.process(t, &omni, &frame, status, &mut driver).unwrap();
+            match ptz.scheduler().job() {
+                Job::Standby { .. } => standby_commands += driver.1.len() - before,
+                Job::Follow { .. } if first_follow_err.is_none() => first_follow_err = Some((driver.status().unwrap().pose.pan_deg - lut_pose(c).0).abs()),
+                _ => {}
+            }
+        }
+        (first_follow_err.unwrap(), standby_commands)
+    }
+
+    #[test]
+    fn a_standby_puts_the_camera_where_the_follow_begins() {
+        let (err_off, commands_off) = standby_run(0.0);
+        let (err_on, commands_on) = standby_run(1.5);
+        assert!(err_off > 50.0, "from home: {err_off}");
+        assert_eq!(commands_off, 0);
+        assert!(err_on < 2.0, "waiting where the walker leaves the region: {err_on}");
+        assert!((1..=3).contains(&commands_on), "it holds still, re-aiming at most when the exit point drifts: {commands_on}");
     }
 
     #[test]

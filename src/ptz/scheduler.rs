@@ -27,6 +27,12 @@
 //! again a few frames later; the camera is still on the walker then. A pedestrian follow whose
 //! track turned round onto another object can likewise look for its walker under a track moving
 //! the walker's way (`follow_turn_handover_s`, off by default).
+//!
+//! With no follow to serve, the camera stands by for the next one (`follow_standby_s`): a track
+//! whose region votes so far name the target class and that will soon leave the region, where
+//! its class is decided, gets a [`Job::Standby`]: the camera waits, still, where the track will
+//! leave, so that the follow starts without a long slew. It preempts a classify job under
+//! `FollowFirst`, and waits for an empty queue under `ClassifyFirst`.
 
 use crate::class::ObjectClass;
 use crate::geom::{Point2, Rect};
@@ -116,6 +122,21 @@ pub struct SchedulerConfig {
     /// PTZ vote / hybrid answers right / system answers right): oldest 187 / 179 / 233, newest
     /// 184 / 177 / 234, nearest 185 / 174 / 230. Oldest first stays.
     pub classify_order: ClassifyOrder,
+    /// Stand by for a likely follow target: with no follow to serve, a track still in the region
+    /// whose votes so far name the target class (at least `follow_standby_votes`, the target
+    /// holding `follow_standby_share` of them) and that should leave the region — where its
+    /// class is decided — within this many seconds sends the camera to where it will leave, to
+    /// hold still there (a [`Job::Standby`]; under `FollowFirst` it preempts a classify job).
+    /// The follow then begins with the camera on its object: a follow's first slew (up to 140°,
+    /// over a second) was 8 % of the following frames, all off target. Nothing is followed
+    /// before the class is decided (unlike `follow_early_votes`). 0: off. 1.5 s (default): on
+    /// seeds 201–204 (120 s, pedestrian target, delay lead) the same 4517 following frames went
+    /// from 0.909 to 0.950 on target (2.5 s: 0.950), on the held-out 205–208 from 0.719 to
+    /// 0.741, cars with zoom (201 / 202) from 0.525 / 0.571 to 0.647 / 0.638; the classify jobs
+    /// it preempts cost objects their PTZ vote while following (README).
+    pub follow_standby_s: f64,
+    pub follow_standby_votes: u32,
+    pub follow_standby_share: f64,
 }
 
 /// The order queued classify jobs are served in ([`SchedulerConfig::classify_order`]).
@@ -160,6 +181,9 @@ impl Default for SchedulerConfig {
             split_successor_jobs: SplitSuccessorJobs::Skip,
             follow_turn_handover_s: 0.0,
             classify_order: ClassifyOrder::Oldest,
+            follow_standby_s: 1.5,
+            follow_standby_votes: 8,
+            follow_standby_share: 0.6,
         }
     }
 }
@@ -175,6 +199,12 @@ impl SchedulerConfig {
         }
         if !(self.follow_early_share > 0.5 && self.follow_early_share <= 1.0) {
             return bad("follow_early_share", "must be in (0.5, 1]");
+        }
+        if !(self.follow_standby_s.is_finite() && self.follow_standby_s >= 0.0) {
+            return bad("follow_standby_s", "must be ≥ 0");
+        }
+        if !(self.follow_standby_share > 0.5 && self.follow_standby_share <= 1.0) {
+            return bad("follow_standby_share", "must be in (0.5, 1]");
         }
         if !(self.follow_handover_s.is_finite() && self.follow_handover_s >= 0.0) {
             return bad("follow_handover_s", "must be ≥ 0");
@@ -202,13 +232,16 @@ pub enum Job {
     /// `origin_track_id`: the track the follow began on; `track_id` is its successor after a
     /// handover (`follow_handover_s`), the same object as far as the omni side can tell.
     Follow { track_id: u64, since_s: f64, origin_track_id: u64 },
+    /// Holding still where `track_id`, likely of the target class, will leave the region
+    /// (`follow_standby_s`): not following it, waiting for its class.
+    Standby { track_id: u64, since_s: f64 },
 }
 
 impl Job {
     pub fn track_id(&self) -> Option<u64> {
         match self {
             Job::Idle => None,
-            Job::Classify { track_id, .. } | Job::Follow { track_id, .. } => Some(*track_id),
+            Job::Classify { track_id, .. } | Job::Follow { track_id, .. } | Job::Standby { track_id, .. } => Some(*track_id),
         }
     }
 }
@@ -219,6 +252,7 @@ impl Job {
 pub enum JobKind {
     Classify,
     Follow,
+    Standby,
 }
 
 /// A scheduling decision, with its reason.
@@ -308,6 +342,9 @@ const TURN_SUCCESSOR_MIN_COS: f64 = 0.5;
 /// … at between these multiples of the walker's speed before the turn.
 const TURN_SUCCESSOR_SPEED_RATIO: (f64, f64) = (0.5, 2.0);
 
+/// Why a standby job starts.
+const STANDBY_REASON: &str = "likely target about to leave the region: waiting where it will";
+
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     track_id: u64,
@@ -345,6 +382,15 @@ pub struct Scheduler {
     /// id alive then; `path_origin` is the follow's origin track.
     path: VecDeque<PathPoint>,
     path_origin: Option<u64>,
+    /// The last omni frame's time and the smoothed omni frame interval, seconds (for the
+    /// tracks' exit times).
+    last_omni_s: Option<f64>,
+    omni_dt_s: Option<f64>,
+    /// The standby candidate of the last omni frame (track, seconds to its region exit) and the
+    /// standby job's track's predicted time to its exit, seconds from that frame
+    /// (`follow_standby_s`).
+    standby_next: Option<(u64, f64)>,
+    standby_exit_s: Option<f64>,
 }
 
 impl Scheduler {
@@ -365,6 +411,10 @@ impl Scheduler {
             split_successors: BTreeSet::new(),
             path: VecDeque::new(),
             path_origin: None,
+            last_omni_s: None,
+            omni_dt_s: None,
+            standby_next: None,
+            standby_exit_s: None,
         })
     }
 
@@ -394,6 +444,11 @@ impl Scheduler {
         let (bw, bh) = w.size;
         Some(OmniTrack::at_box(w.track_id, Rect::new(w.at.x - bw / 2.0, w.at.y - bh / 2.0, bw, bh), w.velocity))
     }
+    /// A standby job's predicted time until its track leaves the region, seconds from the last
+    /// omni frame (where the camera should wait for it).
+    pub fn standby_exit_s(&self) -> Option<f64> {
+        self.standby_exit_s.filter(|_| matches!(self.job, Job::Standby { .. }))
+    }
     /// Track ids waiting for a classify job, oldest first.
     pub fn classify_queue(&self) -> Vec<u64> {
         self.classify_queue.iter().map(|p| p.track_id).collect()
@@ -404,6 +459,10 @@ impl Scheduler {
         let changed = self.cfg.target_class != class;
         self.cfg.target_class = class;
         let mut ev = Vec::new();
+        if let (Job::Standby { track_id, .. }, true) = (self.job, changed) {
+            ev.push(ScheduleEvent::Finished { kind: JobKind::Standby, track_id, t_s, reason: "target class changed" });
+            self.job = Job::Idle;
+        }
         if let Job::Follow { track_id, .. } = self.job {
             // A follow waiting for a successor has no live track to ask: it ends if the class changed.
             let waiting = self.handover.is_some_and(|h| h.from.track_id() == track_id);
@@ -419,9 +478,16 @@ impl Scheduler {
     pub fn set_follow_enabled(&mut self, on: bool, t_s: f64) -> Vec<ScheduleEvent> {
         self.cfg.follow_enabled = on;
         let mut ev = Vec::new();
-        if let (false, Job::Follow { track_id, .. }) = (on, self.job) {
-            ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "following turned off" });
-            self.job = Job::Idle;
+        match (on, self.job) {
+            (false, Job::Follow { track_id, .. }) => {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Follow, track_id, t_s, reason: "following turned off" });
+                self.job = Job::Idle;
+            }
+            (false, Job::Standby { track_id, .. }) => {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Standby, track_id, t_s, reason: "following turned off" });
+                self.job = Job::Idle;
+            }
+            _ => {}
         }
         self.pick(t_s, &mut ev);
         ev
@@ -544,6 +610,13 @@ impl Scheduler {
         self.rejected.retain(|id| live.contains(id));
         self.successors.retain(|id| live.contains(id));
         self.split_successors.retain(|id| live.contains(id));
+        if let Some(last) = self.last_omni_s.replace(t_s) {
+            let dt = t_s - last;
+            if dt > 0.0 {
+                self.omni_dt_s = Some(self.omni_dt_s.map_or(dt, |s| 0.9 * s + 0.1 * dt));
+            }
+        }
+        self.update_standby(t_s, frame, &mut ev);
         self.hand_over(t_s, frame, &mut ev);
         if let (Job::Follow { track_id, .. }, None) = (self.job, self.handover) {
             if !self.is_target(track_id) {
@@ -573,6 +646,10 @@ impl Scheduler {
         match self.job {
             Job::Classify { track_id: cur, .. } if cur == track_id => {
                 ev.push(ScheduleEvent::Finished { kind: JobKind::Classify, track_id, t_s, reason: "track lost" });
+                self.job = Job::Idle;
+            }
+            Job::Standby { track_id: cur, .. } if cur == track_id => {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Standby, track_id, t_s, reason: "track lost" });
                 self.job = Job::Idle;
             }
             Job::Follow { track_id: cur, .. } if cur == track_id => {
@@ -745,6 +822,51 @@ impl Scheduler {
         self.job = Job::Follow { track_id: next, since_s, origin_track_id };
     }
 
+    /// The standby candidate of this frame (`follow_standby_s`), and the end of a standby job
+    /// whose track's class was decided (the follow, if it is the target, starts in
+    /// [`Self::pick`]) or that no longer qualifies.
+    fn update_standby(&mut self, t_s: f64, frame: &OmniFrame, ev: &mut Vec<ScheduleEvent>) {
+        self.standby_next = None;
+        self.standby_exit_s = None;
+        let (Some(target), Some(dt)) = (self.cfg.target_class.filter(|_| self.cfg.follow_standby_s > 0.0 && self.cfg.follow_enabled), self.omni_dt_s) else {
+            return;
+        };
+        let likely = |t: &OmniTrack| {
+            let n: u32 = t.votes.iter().sum();
+            let k = t.votes[target.index()];
+            t.state == TrackState::Confirmed && n >= self.cfg.follow_standby_votes && k as f64 >= self.cfg.follow_standby_share * n as f64 && !self.rejected.contains(&t.id) && !self.classes.contains_key(&t.id)
+        };
+        let exit_s = |t: &OmniTrack| t.exit_frames.map(|f| f * dt);
+        let next = frame
+            .tracks
+            .iter()
+            .filter(|t| t.in_region && likely(t))
+            .filter_map(|t| exit_s(t).filter(|&s| s <= self.cfg.follow_standby_s).map(|s| (t.id, s)))
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        let Job::Standby { track_id, .. } = self.job else {
+            self.standby_next = next;
+            return;
+        };
+        let current = match frame.tracks.iter().find(|t| t.id == track_id) {
+            _ if self.classes.contains_key(&track_id) => Err("its class was decided"),
+            Some(t) if likely(t) => match exit_s(t) {
+                // Heading back into the region, or slower: its exit is no longer near.
+                Some(s) if s <= 2.0 * self.cfg.follow_standby_s => Ok(s),
+                _ => Err("it no longer heads out of the region"),
+            },
+            Some(_) => Err("its votes no longer name the target class"),
+            None => Err("track lost"),
+        };
+        self.standby_next = next;
+        match current {
+            Ok(s) => self.standby_exit_s = Some(s),
+            Err(reason) => {
+                ev.push(ScheduleEvent::Finished { kind: JobKind::Standby, track_id, t_s, reason });
+                self.job = Job::Idle;
+            }
+        }
+    }
+
     /// Decided targets first, then provisional ones; within each, the smallest slew
     /// (`follow_nearest_first`) or the oldest (decision, track).
     fn follow_candidate(&self) -> Option<u64> {
@@ -788,7 +910,19 @@ impl Scheduler {
     /// Chooses the job for now by the policy (see the module docs).
     fn pick(&mut self, t_s: f64, ev: &mut Vec<ScheduleEvent>) {
         let follow = self.follow_candidate();
+        let standby = self.standby_next.filter(|_| follow.is_none()).map(|n| n.0);
         match (self.job, self.cfg.policy) {
+            (Job::Standby { track_id, .. }, policy) => {
+                if let Some(f) = follow {
+                    ev.push(ScheduleEvent::Finished { kind: JobKind::Standby, track_id, t_s, reason: "a follow target is ready" });
+                    self.start(JobKind::Follow, f, t_s, "object of the target class", ev);
+                } else if policy == SchedulePolicy::ClassifyFirst {
+                    if let Some(next) = self.next_classify(t_s, ev) {
+                        ev.push(ScheduleEvent::Finished { kind: JobKind::Standby, track_id, t_s, reason: "preempted by a classify job" });
+                        self.start(JobKind::Classify, next, t_s, "object entered the region", ev);
+                    }
+                }
+            }
             (Job::Follow { .. }, SchedulePolicy::FollowFirst) => {}
             (Job::Follow { track_id, .. }, SchedulePolicy::ClassifyFirst) => {
                 if let Some(next) = self.next_classify(t_s, ev) {
@@ -800,6 +934,9 @@ impl Scheduler {
                 if let Some(f) = follow {
                     ev.push(ScheduleEvent::Finished { kind: JobKind::Classify, track_id, t_s, reason: "preempted by a follow target" });
                     self.start(JobKind::Follow, f, t_s, "object of the target class", ev);
+                } else if let Some(s) = standby {
+                    ev.push(ScheduleEvent::Finished { kind: JobKind::Classify, track_id, t_s, reason: "preempted by a standby for a likely follow target" });
+                    self.start(JobKind::Standby, s, t_s, STANDBY_REASON, ev);
                 }
             }
             (Job::Classify { .. }, SchedulePolicy::ClassifyFirst) => {}
@@ -807,6 +944,8 @@ impl Scheduler {
                 let follow_now = policy == SchedulePolicy::FollowFirst || self.classify_queue.is_empty();
                 if let (true, Some(f)) = (follow_now, follow) {
                     self.start(JobKind::Follow, f, t_s, "object of the target class", ev);
+                } else if let (true, Some(s)) = (follow_now, standby) {
+                    self.start(JobKind::Standby, s, t_s, STANDBY_REASON, ev);
                 } else if let Some(c) = self.next_classify(t_s, ev) {
                     self.start(JobKind::Classify, c, t_s, "object entered the region", ev);
                 } else if let Some(f) = follow {
@@ -820,6 +959,10 @@ impl Scheduler {
         self.job = match kind {
             JobKind::Classify => Job::Classify { track_id, since_s: t_s },
             JobKind::Follow => Job::Follow { track_id, since_s: t_s, origin_track_id: track_id },
+            JobKind::Standby => {
+                self.standby_exit_s = self.standby_next.filter(|n| n.0 == track_id).map(|n| n.1);
+                Job::Standby { track_id, since_s: t_s }
+            }
         };
         ev.push(ScheduleEvent::Started { kind, track_id, t_s, reason });
     }
@@ -1128,5 +1271,61 @@ pub(crate) mod tests {
         s.on_omni(0.0, &with_votes(7, only_car));
         assert_eq!(s.job(), Job::Idle);
         assert!(Scheduler::new(SchedulerConfig { follow_early_share: 0.5, ..Default::default() }).is_err());
+    }
+
+    #[test]
+    fn a_likely_target_about_to_leave_the_region_is_waited_for_and_followed_once_decided() {
+        let ped = ObjectClass::Pedestrian;
+        let cfg = SchedulerConfig { target_class: Some(ped), follow_standby_s: 1.0, follow_standby_votes: 4, ..Default::default() };
+        let mut s = Scheduler::new(cfg).unwrap();
+        // Omni frames every 0.1 s; track 7 has `votes`, leaves the region in `exit` frames.
+        let at = |id: u64, votes: [u32; 4], exit: Option<f64>, events: Vec<OmniEvent>| OmniFrame { frame: 0, tracks: vec![OmniTrack { votes, exit_frames: exit, ..track(id) }, track(3)], events };
+        let mut v = [0; 4];
+        v[ped.index()] = 5;
+        s.on_omni(0.0, &at(7, v, Some(30.0), vec![entered(3)]));
+        assert!(matches!(s.job(), Job::Classify { track_id: 3, .. }));
+        s.on_omni(0.1, &at(7, v, Some(20.0), vec![]));
+        assert!(matches!(s.job(), Job::Classify { track_id: 3, .. }), "2 s from its exit: not yet");
+        let ev = s.on_omni(0.2, &at(7, v, Some(9.0), vec![]));
+        assert!(matches!(s.job(), Job::Standby { track_id: 7, .. }), "{ev:?}");
+        assert!(ev.iter().any(|e| matches!(e, ScheduleEvent::Finished { kind: JobKind::Classify, track_id: 3, reason: "preempted by a standby for a likely follow target", .. })));
+        assert!((s.standby_exit_s().unwrap() - 0.9).abs() < 1e-9, "{:?}", s.standby_exit_s());
+        // Decided as the target: the follow starts where the camera waits.
+        let ev = s.on_omni(0.3, &at(7, v, None, vec![classified(7, ped)]));
+        assert!(ev.iter().any(|e| matches!(e, ScheduleEvent::Finished { kind: JobKind::Standby, track_id: 7, reason: "its class was decided", .. })), "{ev:?}");
+        assert!(matches!(s.job(), Job::Follow { track_id: 7, .. }));
+        assert_eq!(s.standby_exit_s(), None);
+
+        // Decided as another class: the standby ends and nothing is followed.
+        let mut s = Scheduler::new(SchedulerConfig { classify_enabled: false, ..cfg }).unwrap();
+        s.on_omni(0.0, &at(8, v, Some(5.0), vec![]));
+        s.on_omni(0.1, &at(8, v, Some(4.0), vec![]));
+        assert!(matches!(s.job(), Job::Standby { track_id: 8, .. }));
+        s.on_omni(0.2, &at(8, v, None, vec![classified(8, ObjectClass::Car)]));
+        assert_eq!(s.job(), Job::Idle);
+        // Too few votes, no majority, or heading inwards: no standby.
+        let mut few = [0; 4];
+        few[ped.index()] = 3;
+        let mut split = v;
+        split[ObjectClass::Motorcycle.index()] = 5;
+        for (votes, exit) in [(few, Some(4.0)), (split, Some(4.0)), (v, None)] {
+            let mut s = Scheduler::new(SchedulerConfig { classify_enabled: false, ..cfg }).unwrap();
+            s.on_omni(0.0, &at(9, votes, exit, vec![]));
+            s.on_omni(0.1, &at(9, votes, exit, vec![]));
+            assert_eq!(s.job(), Job::Idle, "{votes:?} {exit:?}");
+        }
+        // A standby whose track turns back into the region ends.
+        let mut s = Scheduler::new(SchedulerConfig { classify_enabled: false, ..cfg }).unwrap();
+        s.on_omni(0.0, &at(8, v, Some(5.0), vec![]));
+        s.on_omni(0.1, &at(8, v, Some(4.0), vec![]));
+        let ev = s.on_omni(0.2, &at(8, v, None, vec![]));
+        assert!(ev.iter().any(|e| matches!(e, ScheduleEvent::Finished { kind: JobKind::Standby, reason: "it no longer heads out of the region", .. })), "{ev:?}");
+        // Off.
+        let mut s = Scheduler::new(SchedulerConfig { follow_standby_s: 0.0, classify_enabled: false, ..cfg }).unwrap();
+        s.on_omni(0.0, &at(8, v, Some(5.0), vec![]));
+        s.on_omni(0.1, &at(8, v, Some(4.0), vec![]));
+        assert_eq!(s.job(), Job::Idle);
+        assert!(Scheduler::new(SchedulerConfig { follow_standby_share: 0.5, ..cfg }).is_err());
+        assert!(Scheduler::new(SchedulerConfig { follow_standby_s: -1.0, ..cfg }).is_err());
     }
 }
