@@ -132,8 +132,9 @@ pub struct SchedulerConfig {
     /// before the class is decided (unlike `follow_early_votes`). 0: off. 1.5 s (default): on
     /// seeds 201–204 (120 s, pedestrian target, delay lead) the same 4517 following frames went
     /// from 0.909 to 0.950 on target (2.5 s: 0.950), on the held-out 205–208 from 0.719 to
-    /// 0.741, cars with zoom (201 / 202) from 0.525 / 0.571 to 0.647 / 0.638; the classify jobs
-    /// it preempts cost objects their PTZ vote while following (README).
+    /// 0.741, cars (201 / 202) with zoom from 0.525 / 0.571 to 0.647 / 0.638, without from
+    /// 0.673 / 0.752 to 0.803 / 0.829; the classify jobs it preempts cost objects their PTZ vote
+    /// while following (README).
     pub follow_standby_s: f64,
     pub follow_standby_votes: u32,
     pub follow_standby_share: f64,
