@@ -55,6 +55,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "follow_reversal_history" => c.follow_reversal_history = v.parse()?,
         "follow_reversal_cos" => c.follow_reversal_cos = f()?,
         "follow_reversal_min_speed_px" => c.follow_reversal_min_speed_px = f()?,
+        "follow_reversal_prehistory" => c.follow_reversal_prehistory = v.parse()?,
         "target_class" => p.target_class = Some(v.parse()?),
         "lead" => p.lead = hybridcam::lockstep::hybrid_eval::lead_by_name(v)?,
         "warmup_frames" => p.foreground.warmup_frames = v.parse()?,

@@ -18,7 +18,7 @@
 
 use crate::geom::Point2;
 use crate::track::heading::{HeadingCheck, HeadingWindow};
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 /// Settings of the two checks (documented with their measurements on
 /// [`crate::ptz::pipeline::PtzLoopConfig`], where they live).
@@ -38,6 +38,11 @@ pub struct FollowGuardConfig {
     /// Both means must be at least this fast (omni px per frame): a slow or far object's
     /// velocity is mostly noise, and its direction means nothing.
     pub reversal_min_speed_px: f64,
+    /// The heading check of a new follow starts from its track's velocities before the follow
+    /// (the last `reversal_window + reversal_history` omni frames): a track that turned round
+    /// onto another walker just before its class was decided is seen within the follow's first
+    /// frames instead of never.
+    pub reversal_prehistory: bool,
 }
 
 /// Why a follow should end.
@@ -65,18 +70,44 @@ pub struct FollowGuard {
     track: Option<u64>,
     speeds_m_s: VecDeque<f64>,
     heading: HeadingWindow,
+    /// Every live track's latest Kalman velocities (`reversal_prehistory`), oldest first.
+    history: BTreeMap<u64, VecDeque<Point2>>,
 }
 
 impl FollowGuard {
+    /// One omni frame of every live track (`id`, Kalman velocity), before [`Self::observe`]:
+    /// the history a new follow's heading check starts from (`reversal_prehistory`).
+    pub fn remember(&mut self, cfg: &FollowGuardConfig, tracks: &[(u64, Point2)]) {
+        if !cfg.reversal_prehistory || cfg.reversal_window == 0 {
+            return;
+        }
+        let cap = cfg.reversal_window + cfg.reversal_history;
+        for &(id, v) in tracks {
+            push_bounded(self.history.entry(id).or_default(), v, cap);
+        }
+        if self.history.len() > tracks.len() {
+            self.history.retain(|id, _| tracks.iter().any(|t| t.0 == *id));
+        }
+    }
+
     /// One omni frame of the followed track `track_id`: its Kalman velocity (omni px/frame) and,
     /// when known, its ground speed (m/s; `None` without the PTZ's height or a ground point).
     /// `pedestrian`: the follow's target class is pedestrian (the speed check applies).
     /// Returns the switch seen, if any; the windows then restart.
     pub fn observe(&mut self, cfg: &FollowGuardConfig, track_id: u64, pedestrian: bool, velocity_px: Point2, ground_speed_m_s: Option<f64>) -> Option<Switched> {
+        let mut turned_before = false;
         if self.track != Some(track_id) {
+            let history = std::mem::take(&mut self.history);
             *self = Self { track: Some(track_id), ..Self::default() };
+            // The velocities before this frame (its own is the last one remembered).
+            if let Some(past) = history.get(&track_id) {
+                for &v in past.iter().take(past.len().saturating_sub(1)) {
+                    turned_before |= self.reversed(cfg, v).is_some();
+                }
+            }
+            self.history = history;
         }
-        let switched = self.too_fast(cfg, pedestrian, ground_speed_m_s).or_else(|| self.reversed(cfg, velocity_px));
+        let switched = self.too_fast(cfg, pedestrian, ground_speed_m_s).or_else(|| self.reversed(cfg, velocity_px)).or(turned_before.then_some(Switched::Reversed));
         if switched.is_some() {
             self.speeds_m_s.clear();
             self.heading.clear();
@@ -115,7 +146,7 @@ mod tests {
     use super::*;
 
     fn cfg() -> FollowGuardConfig {
-        FollowGuardConfig { pedestrian_max_speed_m_s: 7.0, speed_window: 16, reversal_window: 12, reversal_history: 24, reversal_cos: -0.3, reversal_min_speed_px: 0.3 }
+        FollowGuardConfig { pedestrian_max_speed_m_s: 7.0, speed_window: 16, reversal_window: 12, reversal_history: 24, reversal_cos: -0.3, reversal_min_speed_px: 0.3, reversal_prehistory: false }
     }
 
     /// Feeds `n` frames of velocity `v(k)` and returns the first frame a switch is seen.
@@ -185,5 +216,34 @@ mod tests {
         let mut g = FollowGuard::default();
         assert!((0..40).all(|_| g.observe(&cfg(), 7, false, Point2::new(1.0, 0.0), Some(15.0)).is_none()));
         assert!((0..40).all(|_| g.observe(&cfg(), 7, true, Point2::new(1.0, 0.0), None).is_none()));
+    }
+
+    #[test]
+    fn a_follow_on_a_track_that_turned_round_just_before_is_ended_with_the_prehistory() {
+        // Track 7 walked right for 30 frames, then (the tracker handing it to a walker coming
+        // the other way) left; its follow begins at frame 36.
+        let v = |k: usize| Point2::new(if k < 30 { 0.8 } else { -0.8 }, 0.0);
+        let run = |prehistory: bool| {
+            let cfg = FollowGuardConfig { reversal_prehistory: prehistory, ..cfg() };
+            let mut g = FollowGuard::default();
+            for k in 0..36 {
+                g.remember(&cfg, &[(7, v(k)), (8, Point2::new(1.0, 0.0))]);
+            }
+            (36..100).find_map(|k| {
+                g.remember(&cfg, &[(7, v(k)), (8, Point2::new(1.0, 0.0))]);
+                g.observe(&cfg, 7, true, v(k), Some(1.5)).map(|s| (k, s))
+            })
+        };
+        // The older window goes right; the recent 12-frame mean goes left fast enough (0.3
+        // px/frame) once 9 of its frames do: frame 38, two frames into the follow.
+        assert_eq!(run(true), Some((38, Switched::Reversed)));
+        assert_eq!(run(false), None, "the follow's own frames all go left");
+        // A track that never turned is not ended, history or not.
+        let cfg = FollowGuardConfig { reversal_prehistory: true, ..cfg() };
+        let mut g = FollowGuard::default();
+        for _ in 0..40 {
+            g.remember(&cfg, &[(8, Point2::new(1.0, 0.0))]);
+        }
+        assert_eq!(g.observe(&cfg, 8, true, Point2::new(1.0, 0.0), Some(1.5)), None);
     }
 }

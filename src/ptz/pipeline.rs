@@ -62,6 +62,7 @@ use crate::ptz::entry::{direction_of, entry_aim, view_half_angles, zoom_to_fill,
 use crate::ptz::follow_guard::{FollowGuard, FollowGuardConfig, Switched};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::track_motion::TrackMotion;
+use crate::track::tracker::TrackState;
 use crate::ptz::scheduler::{ClassifyOrder, Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
@@ -186,6 +187,13 @@ pub struct PtzLoopConfig {
     pub follow_reversal_history: usize,
     pub follow_reversal_cos: f64,
     pub follow_reversal_min_speed_px: f64,
+    /// The heading check of a new follow starts from its track's velocities before the follow
+    /// ([`FollowGuardConfig::reversal_prehistory`]). On (default): on seed 207 two pedestrian
+    /// follows began on tracks that had gone from their walker to one coming the other way just
+    /// before their class was decided, and the camera followed the wrong walker for 22 s
+    /// (`hybrid_diag` seeds 205–208, standby 1.5 s: on target 0.810 → 0.906 (seed 207 0.414 →
+    /// 0.799), on-target frames 4307 → 4692; seeds 201–204 unchanged, frame for frame).
+    pub follow_reversal_prehistory: bool,
     /// A classify job also ends when its object, predicted (LUT) inside the still, warmed-up view,
     /// has had no blob there for this many consecutive frames: a spurious omni track (a ghost, a
     /// fragment) has no object to show, and waiting out `classify_max_s` kept the camera from the
@@ -252,6 +260,7 @@ impl Default for PtzLoopConfig {
             follow_reversal_history: 24,
             follow_reversal_cos: -0.3,
             follow_reversal_min_speed_px: 0.3,
+            follow_reversal_prehistory: true,
             classify_unseen_frames: 20,
             min_votes: 5,
             blob_gone_frames: 3,
@@ -507,6 +516,7 @@ impl<'m> PtzPipeline<'m> {
                 reversal_history: cfg.follow_reversal_history,
                 reversal_cos: cfg.follow_reversal_cos,
                 reversal_min_speed_px: cfg.follow_reversal_min_speed_px,
+                reversal_prehistory: cfg.follow_reversal_prehistory,
             },
             motion: TrackMotion::new(cfg.follow_velocity_window),
             votes: BTreeMap::new(),
@@ -711,6 +721,10 @@ impl<'m> PtzPipeline<'m> {
         }
         if self.cfg.follow_velocity_window > 0 {
             self.motion.observe(omni);
+        }
+        if self.guard_cfg.reversal_prehistory {
+            let confirmed: Vec<(u64, Point2)> = omni.tracks.iter().filter(|t| t.state == TrackState::Confirmed).map(|t| (t.id, t.velocity)).collect();
+            self.guard.remember(&self.guard_cfg, &confirmed);
         }
         let sc = self.sched.config();
         if (sc.follow_nearest_first && sc.target_class.is_some()) || sc.classify_order == ClassifyOrder::Nearest {
