@@ -62,8 +62,8 @@ use crate::ptz::entry::{direction_of, entry_aim, view_half_angles, zoom_to_fill,
 use crate::ptz::follow_guard::{FollowGuard, FollowGuardConfig, Switched};
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::track_motion::TrackMotion;
-use crate::track::tracker::TrackState;
 use crate::ptz::scheduler::{ClassifyOrder, Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
+use crate::track::tracker::TrackState;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet};
 use thiserror::Error;
