@@ -129,8 +129,10 @@ def main():
     ap.add_argument("--port", type=int, default=0)
     ap.add_argument("--user", default="")
     ap.add_argument("--speed", type=float, default=0.5, help="generic units per second, every axis")
+    ap.add_argument("--workdir", help="directory to run in (ipycam may write files to the cwd); "
+                    "default: a new temporary one, left behind")
     args = ap.parse_args()
-    os.chdir(tempfile.mkdtemp(prefix="onvif-peer-"))  # ipycam may write files to the cwd
+    os.chdir(args.workdir or tempfile.mkdtemp(prefix="onvif-peer-"))
     server = ThreadingHTTPServer(("127.0.0.1", args.port), IPCameraHTTPHandler)
     port = server.server_address[1]
     config = CameraConfig(local_ip="127.0.0.1", onvif_port=port, username=args.user,

@@ -39,10 +39,12 @@ fn peer_python() -> Option<PathBuf> {
     p.exists().then_some(p)
 }
 
-/// One ipycam-based virtual camera process; killed on drop.
+/// One ipycam-based virtual camera process; killed on drop, then its working directory removed
+/// (the process is killed, so it cannot clean up after itself).
 pub struct IpycamPeer {
     child: Child,
     pub url: String,
+    _workdir: tempfile::TempDir,
 }
 
 impl IpycamPeer {
@@ -55,9 +57,12 @@ impl IpycamPeer {
             return None;
         };
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/onvif-peer.py");
+        let workdir = tempfile::Builder::new().prefix("onvif-peer-").tempdir().unwrap_or_else(|e| panic!("the ONVIF peer's working directory: {e}"));
         let mut child = Command::new(python)
             .arg(script)
             .args(["--port", "0", "--user", PEER_USER, "--speed", &PEER_SPEED.to_string()])
+            .arg("--workdir")
+            .arg(workdir.path())
             .env("ONVIF_PEER_PASSWORD", PEER_PASSWORD)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
@@ -82,7 +87,7 @@ impl IpycamPeer {
             let _ = child.kill();
             panic!("the ONVIF peer did not start: {line:?}");
         };
-        Some(Self { url: format!("http://{addr}/onvif/device_service"), child })
+        Some(Self { url: format!("http://{addr}/onvif/device_service"), child, _workdir: workdir })
     }
 
     pub fn credentials() -> Credentials {
