@@ -966,7 +966,7 @@ impl<'m> PtzPipeline<'m> {
     /// `follow_command_interval_s` to the lead's prediction. `velocity`: known, instead of the
     /// track's recent steps (an estimate, not a track).
     fn steer_follow(&mut self, t_s: f64, job: Job, tr: &OmniTrack, velocity: Option<Point2>, driver: &mut dyn PtzDriver, size: (f64, f64)) {
-        let law = (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).clamp(1.0, self.cfg.zoom_max);
+        let law = self.follow_law_zoom(tr);
         let w = self.cfg.follow_velocity_window;
         let velocity = velocity.or_else(|| if w > 0 { self.motion.velocity(tr.id, w.div_ceil(2)) } else { None }).unwrap_or(tr.velocity);
         let mut aim = match self.follow.filter(|f| f.job == job) {
@@ -974,8 +974,7 @@ impl<'m> PtzPipeline<'m> {
             None => {
                 // A new target: start from the track's velocity and the zoom law (or, with
                 // zoom off, the current zoom).
-                let zoom = if self.cfg.follow_zoom { law } else { self.pose.map_or(1.0, |p| p.zoom) };
-                FollowAim { job, velocity, zoom, last_cmd_s: f64::NEG_INFINITY }
+                FollowAim { job, velocity, zoom: self.follow_start_zoom(law), last_cmd_s: f64::NEG_INFINITY }
             }
         };
         aim.smooth(velocity, self.cfg.follow_velocity_smoothing);
@@ -1002,6 +1001,21 @@ impl<'m> PtzPipeline<'m> {
         }
     }
 
+    /// The follow zoom law's zoom for `tr` (times `follow_zoom_factor`, within the camera's range).
+    fn follow_law_zoom(&self, tr: &OmniTrack) -> f64 {
+        (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).clamp(1.0, self.cfg.zoom_max)
+    }
+
+    /// The zoom a follow starts with: the law's `law`, or with zoom off the current zoom (a
+    /// standby waits at it, so the follow starts without a zoom change).
+    fn follow_start_zoom(&self, law: f64) -> f64 {
+        if self.cfg.follow_zoom {
+            law
+        } else {
+            self.pose.map_or(1.0, |p| p.zoom)
+        }
+    }
+
     /// A standby job's pose: where its track should be when it leaves the region (its ground
     /// path, [`GroundTrack`], at the scheduler's exit time plus the camera's response latency,
     /// when the follow's first command takes effect), at the zoom the follow will start with.
@@ -1011,11 +1025,7 @@ impl<'m> PtzPipeline<'m> {
         let Some(exit_s) = self.sched.standby_exit_s() else { return };
         let Some(g) = GroundTrack::of(self.lut, tr, self.cfg.fps) else { return };
         let (pan, tilt) = direction_of(g.at(exit_s + self.delay.follow_horizon_s(0.0)));
-        let zoom = if self.cfg.follow_zoom {
-            (self.zoom_law.zoom(tr.bbox.area()) * self.cfg.follow_zoom_factor).clamp(1.0, self.cfg.zoom_max)
-        } else {
-            self.pose.map_or(1.0, |p| p.zoom)
-        };
+        let zoom = self.follow_start_zoom(self.follow_law_zoom(tr));
         let pose = PtzPose::new(pan, tilt, zoom);
         if self.aimed_for == Some(job) {
             let (half_h, _) = view_half_angles(self.cfg.hfov_1x_deg, zoom, w, h);
