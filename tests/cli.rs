@@ -65,4 +65,6 @@ fn scenario_and_lut_errors_name_the_key_and_the_file() {
     let crops = dir.path().join("crops");
     fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--zoom-factor=-1", "--out", crops.to_str().unwrap()]), &["--zoom-factor", "≥ 0"]);
     assert!(!crops.exists(), "nothing is written for a refused command");
+    fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--min-iou", "0", "--out", crops.to_str().unwrap()]), &["--min-iou", "(0, 1]"]);
+    assert!(!crops.exists(), "nothing is written for a refused command");
 }

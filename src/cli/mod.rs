@@ -106,6 +106,11 @@ pub enum Command {
         /// views are at 1x on the simulated site (`classify_fill`), so 0 gives crops like theirs.
         #[arg(long, default_value_t = 0.35)]
         zoom_factor: f64,
+        /// Least IoU between a blob and the object's true PTZ box for the blob to be kept; lower
+        /// keeps the partial blobs (a roof lost to the background, a shadow joined) the live
+        /// loop also classifies.
+        #[arg(long, default_value_t = 0.5)]
+        min_iou: f64,
         #[arg(long)]
         out: PathBuf,
     },
@@ -163,7 +168,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Lut(c) => lut::run(c),
         Command::Serve(a) => serve::run(a),
         Command::Calib(c) => ptz_side::calib(c),
-        Command::DatasetPtz { scenario, seconds, lut, zoom_factor, out } => ptz_side::dataset_ptz(&scenario, seconds, lut.as_deref(), zoom_factor, &out),
+        Command::DatasetPtz { scenario, seconds, lut, zoom_factor, min_iou, out } => ptz_side::dataset_ptz(&scenario, seconds, lut.as_deref(), zoom_factor, min_iou, &out),
         Command::Ptz(a) => ptz_camera::run(a),
     }
 }

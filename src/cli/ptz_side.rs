@@ -139,16 +139,19 @@ pub fn train_svm(a: &TrainSvmArgs) -> anyhow::Result<()> {
 }
 
 /// `hybridcam dataset-ptz`.
-pub fn dataset_ptz(scenario: &ScenarioArgs, seconds: f64, lut: Option<&std::path::Path>, zoom_factor: f64, out: &std::path::Path) -> anyhow::Result<()> {
+pub fn dataset_ptz(scenario: &ScenarioArgs, seconds: f64, lut: Option<&std::path::Path>, zoom_factor: f64, min_iou: f64, out: &std::path::Path) -> anyhow::Result<()> {
     if !(zoom_factor.is_finite() && zoom_factor >= 0.0) {
         anyhow::bail!("--zoom-factor {zoom_factor}: must be a finite number ≥ 0");
+    }
+    if !(min_iou > 0.0 && min_iou <= 1.0) {
+        anyhow::bail!("--min-iou {min_iou}: must be in (0, 1]");
     }
     let sc = scenario.load()?;
     let law = match lut {
         Some(p) => Lut::load(p)?.zoom_law().copied().unwrap_or_else(hybridcam::mapping::zoom::ZoomLaw::paper_default),
         None => hybridcam::mapping::zoom::ZoomLaw::paper_default(),
     };
-    let params = PtzDatasetParams { seconds, zoom_law: law, zoom_factor, ..Default::default() };
+    let params = PtzDatasetParams { seconds, zoom_law: law, zoom_factor, min_iou, ..Default::default() };
     let bar = progress_bar((seconds * 10.0) as u64, "dataset");
     let counts = write_ptz_dataset(sc, &params, out, |t, _| bar.set_position((t * 10.0) as u64))?;
     bar.finish_and_clear();

@@ -3,7 +3,7 @@
 //! Per episode, as the PTZ loop's classify job would: pick an object crossing the classification
 //! region, point the PTZ (the rig's aim at the object's middle, ahead of it by `lead_s`) at the
 //! zoom law's zoom times `zoom_factor`, hold still, and run [`PtzForeground`] on every frame; each
-//! blob that matches a true PTZ box (IoU ≥ 0.5) is a sample labelled with that object's class.
+//! blob that matches a true PTZ box (IoU ≥ `min_iou`, 0.5 by default) is a sample labelled with that object's class.
 //! Crops are written as grey PNGs (the box enlarged to its HOG window's aspect plus a margin for
 //! the augmentation, shrunk to ≤ 240 px high) with `labels.csv` (`file,class,x,y,w,h` of the box
 //! inside the crop), so `train svm` sees exactly the boxes the loop will classify.
@@ -39,6 +39,8 @@ pub struct PtzDatasetParams {
     pub foreground: ForegroundParams,
     /// Largest omni |θ| of an object to start an episode on (a side view).
     pub region_half_deg: f64,
+    /// Least IoU of a blob with the object's true PTZ box to keep it.
+    pub min_iou: f64,
 }
 
 impl Default for PtzDatasetParams {
@@ -52,6 +54,7 @@ impl Default for PtzDatasetParams {
             stride: 2,
             foreground: ForegroundParams::default(),
             region_half_deg: 30.0,
+            min_iou: 0.5,
         }
     }
 }
@@ -104,7 +107,7 @@ pub fn write_ptz_dataset(scenario: Scenario, p: &PtzDatasetParams, out: &Path, m
                     .max_by(|a, b| a.1.total_cmp(&b.1));
                 if let Some((q, iou)) = best {
                     let inside = b.bbox.x > 1.0 && b.bbox.y > 1.0 && b.bbox.right() < w - 1.0 && b.bbox.bottom() < h - 1.0;
-                    if iou >= 0.5 && inside && q.ptz_visible_fraction > 0.8 {
+                    if iou >= p.min_iou && inside && q.ptz_visible_fraction > 0.8 {
                         matched += 1;
                         if matched.is_multiple_of(p.stride) {
                             let name = format!("s{seed}_{n:06}.png");
@@ -261,4 +264,31 @@ pub fn test_ptz_models(models: &crate::classify::svm::PtzClassifier, dir: &Path)
         decider_accuracy: r(route_ok, n),
         per_class_svm: [0, 1, 2, 3].map(|i| r(per_ok[i], per_n[i])),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Box and class of every crop a run wrote (file names differ between runs).
+    fn kept(dir: &Path) -> Vec<(ObjectClass, [i64; 4])> {
+        let q = |v: f64| (v * 10.0).round() as i64;
+        read_ptz_labels(dir).unwrap().into_iter().map(|c| (c.class, [q(c.bbox.x), q(c.bbox.y), q(c.bbox.w), q(c.bbox.h)])).collect()
+    }
+
+    #[test]
+    fn a_lower_least_iou_keeps_every_blob_a_higher_one_keeps_and_the_partial_ones() {
+        let run = |min_iou: f64| {
+            let dir = tempfile::tempdir().unwrap();
+            let p = PtzDatasetParams { seconds: 8.0, zoom_factor: 0.0, stride: 1, min_iou, ..Default::default() };
+            let counts = write_ptz_dataset(Scenario::load(&Scenario::default_path(), Some(1), &[]).unwrap(), &p, dir.path(), |_, _| {}).unwrap();
+            let crops = kept(dir.path());
+            assert_eq!(counts.iter().sum::<usize>(), crops.len());
+            crops
+        };
+        let (strict, loose) = (run(0.7), run(0.3));
+        assert!(!strict.is_empty(), "the run has whole blobs to keep");
+        assert!(strict.iter().all(|c| loose.contains(c)), "the episodes are the same; only the filter differs");
+        assert!(loose.len() > strict.len(), "partial blobs are kept at 0.3: {} against {}", loose.len(), strict.len());
+    }
 }
