@@ -32,17 +32,25 @@ pub struct HeadingCheck {
     /// 63 splits were on the same object (1 of 32 without it), and IDF1 fell from 0.541 to
     /// 0.522 (README).
     pub speed_ratio: f64,
+    /// Also switched when the recent mean is more than this many times as fast as the older
+    /// one, and at least `min_speed_px` (0: off): a walker's track gone onto a passing vehicle.
+    /// One way only, unlike `speed_ratio`: a road user does not speed up fourfold within a
+    /// crossing, but a track slows down whenever its blob merges and the Kalman filter coasts.
+    /// As the tracker's split, 4 (the default) raised the system answers right on seeds
+    /// 201–204 from 234 to 238 and on the held-out 205–208 from 216 to 219 (README).
+    pub speed_up_ratio: f64,
 }
 
 impl HeadingCheck {
     /// The windows and thresholds chosen for the PTZ follow guard on the simulated site's follow
     /// traces (documented on `PtzLoopConfig::follow_reversal_window`), switched on.
-    pub const ROAD: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3, speed_ratio: 0.0 };
+    pub const ROAD: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3, speed_ratio: 0.0, speed_up_ratio: 0.0 };
     /// The omni tracker's split (`TrackerConfig::split_on_reversal`): the road check for tracks
-    /// at least 0.6 px/frame fast. On every track, not only a followed one, the slow ones' turns
-    /// are more often noise than a switch: with 0.3, seeds 201–204 gave 173 right hybrid answers
-    /// and held-out seeds 205–208 gave 162; with 0.6, 179 and 171 (README).
-    pub const SPLIT: HeadingCheck = HeadingCheck { min_speed_px: 0.6, ..HeadingCheck::ROAD };
+    /// at least 0.6 px/frame fast, and a fourfold speed-up. On every track, not only a followed
+    /// one, the slow ones' turns are more often noise than a switch: with 0.3, seeds 201–204
+    /// gave 173 right hybrid answers and held-out seeds 205–208 gave 162; with 0.6, 179 and 171
+    /// (README, before the speed-up test).
+    pub const SPLIT: HeadingCheck = HeadingCheck { min_speed_px: 0.6, speed_up_ratio: 4.0, ..HeadingCheck::ROAD };
     /// No check.
     pub const OFF: HeadingCheck = HeadingCheck { recent: 0, ..HeadingCheck::ROAD };
 
@@ -64,6 +72,9 @@ impl HeadingCheck {
         }
         if !(self.speed_ratio == 0.0 || (self.speed_ratio.is_finite() && self.speed_ratio > 1.0)) {
             return Some(("speed_ratio", "must be 0 (off) or > 1"));
+        }
+        if !(self.speed_up_ratio == 0.0 || (self.speed_up_ratio.is_finite() && self.speed_up_ratio > 1.0)) {
+            return Some(("speed_up_ratio", "must be 0 (off) or > 1"));
         }
         None
     }
@@ -101,8 +112,9 @@ impl HeadingWindow {
         let new = mean(self.velocities.iter().skip(check.older));
         let (a, b) = (old.x.hypot(old.y), new.x.hypot(new.y));
         let jumped = check.speed_ratio > 0.0 && a.max(b) >= check.min_speed_px && a.max(b) > check.speed_ratio * a.min(b);
+        let sped_up = check.speed_up_ratio > 0.0 && b >= check.min_speed_px && b > check.speed_up_ratio * a;
         let slow = a < check.min_speed_px || b < check.min_speed_px || a < 1e-9 || b < 1e-9;
-        let turned = jumped || (!slow && (old.x * new.x + old.y * new.y) / (a * b) < check.cos);
+        let turned = jumped || sped_up || (!slow && (old.x * new.x + old.y * new.y) / (a * b) < check.cos);
         if turned {
             self.velocities.clear();
         }
@@ -157,5 +169,22 @@ mod tests {
         assert!(jumps(&CHECK, 6.0).is_empty(), "off in the road check");
         assert!(jumps(&check, 1.2).is_empty(), "speeding up by half is no jump");
         assert!(HeadingCheck { speed_ratio: 0.5, ..CHECK }.problem().is_some());
+    }
+
+    #[test]
+    fn a_speed_up_is_a_switch_one_way_only() {
+        let splits = |check: &HeadingCheck, before: f64, after: f64| {
+            let mut w = HeadingWindow::default();
+            (0..200).filter(|&k| w.observe(check, Point2::new(if k < 60 { before } else { after }, 0.0))).collect::<Vec<usize>>()
+        };
+        let check = HeadingCheck::SPLIT;
+        // A walker's track (0.5 px/frame) goes on at 6 px/frame the same way: once 4 of the
+        // recent 12 frames are fast, their mean (2.3) is over 4 × 0.5.
+        assert_eq!(splits(&check, 0.5, 6.0), vec![63]);
+        assert!(splits(&check, 6.0, 0.5).is_empty(), "slowing down is no switch");
+        assert!(splits(&check, 0.5, 1.5).is_empty(), "three times as fast is no switch");
+        assert!(splits(&check, 0.05, 0.5).is_empty(), "the recent mean is under the speed floor");
+        assert!(splits(&HeadingCheck::ROAD, 0.5, 6.0).is_empty(), "off in the road check");
+        assert!(HeadingCheck { speed_up_ratio: 1.0, ..CHECK }.problem().is_some());
     }
 }
