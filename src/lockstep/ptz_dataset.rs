@@ -3,10 +3,11 @@
 //! Per episode, as the PTZ loop's classify job would: pick an object crossing the classification
 //! region, point the PTZ (the rig's aim at the object's middle, ahead of it by `lead_s`) at the
 //! zoom law's zoom times `zoom_factor`, hold still, and run [`PtzForeground`] on every frame; each
-//! blob that matches a true PTZ box (IoU ≥ `min_iou`, 0.5 by default) is a sample labelled with that object's class.
-//! Crops are written as grey PNGs (the box enlarged to its HOG window's aspect plus a margin for
-//! the augmentation, shrunk to ≤ 240 px high) with `labels.csv` (`file,class,x,y,w,h` of the box
-//! inside the crop), so `train svm` sees exactly the boxes the loop will classify.
+//! blob that matches a true PTZ box (IoU ≥ `min_iou`, 0.5 by default; the shipped models used 0.3,
+//! training/README.md) is a sample labelled with that object's class. Crops are written as grey
+//! PNGs (the box enlarged to its HOG window's aspect plus a margin for the augmentation, shrunk to
+//! ≤ 240 px high) with `labels.csv` (`file,class,x,y,w,h` of the box inside the crop), so `train
+//! svm` sees exactly the boxes the loop will classify.
 
 use super::LockstepError;
 use crate::class::ObjectClass;

@@ -3,14 +3,16 @@
 //! Road users do not reverse within a crossing. A track whose mean velocity over its last few
 //! frames points back against its mean over the frames before has almost always been handed to
 //! an object coming the other way: two walkers meeting head-on, or a walker and a car, merge in
-//! the omni view and the tracker comes out of the merge on the wrong one. Used by the tracker
-//! (to split such a track) and by the PTZ follow guard (to end a follow).
+//! the omni view and the tracker comes out of the merge on the wrong one. Nor do they speed up
+//! fourfold: a walker's track that does has been carried off by a passing vehicle (the tracker's
+//! `speed_up_ratio`). Used by the tracker (to split such a track) and by the PTZ follow guard
+//! (to end a follow).
 
 use crate::geom::Point2;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
-/// The reversal test: windows in frames, a cosine and a speed floor.
+/// The reversal test (windows in frames, a cosine and a speed floor) and the speed tests.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct HeadingCheck {
