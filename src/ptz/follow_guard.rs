@@ -122,7 +122,8 @@ impl FollowGuard {
     }
 
     fn reversed(&mut self, cfg: &FollowGuardConfig, v: Point2) -> Option<Switched> {
-        let check = HeadingCheck { recent: cfg.reversal_window, older: cfg.reversal_history, cos: cfg.reversal_cos, min_speed_px: cfg.reversal_min_speed_px, speed_ratio: 0.0, speed_up_ratio: 0.0 };
+        // The road check's speed tests stay off: the guard has its own ground-speed check.
+        let check = HeadingCheck { recent: cfg.reversal_window, older: cfg.reversal_history, cos: cfg.reversal_cos, min_speed_px: cfg.reversal_min_speed_px, ..HeadingCheck::ROAD };
         self.heading.observe(&check, v).then_some(Switched::Reversed)
     }
 }
