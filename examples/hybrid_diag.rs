@@ -60,6 +60,9 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "lead" => p.lead = hybridcam::lockstep::hybrid_eval::lead_by_name(v)?,
         "warmup_frames" => p.foreground.warmup_frames = v.parse()?,
         "shadow_threshold" => p.foreground.shadow_threshold = f()?,
+        "learning_rate" => p.foreground.learning_rate = f()?,
+        "history" => p.foreground.history = v.parse()?,
+        "var_threshold" => p.foreground.var_threshold = f()?,
         other => return Err(format!("unknown loop setting {other}").into()),
     }
     Ok(())

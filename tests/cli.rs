@@ -67,4 +67,8 @@ fn scenario_and_lut_errors_name_the_key_and_the_file() {
     assert!(!crops.exists(), "nothing is written for a refused command");
     fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--min-iou", "0", "--out", crops.to_str().unwrap()]), &["--min-iou", "(0, 1]"]);
     assert!(!crops.exists(), "nothing is written for a refused command");
+    fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--shadow-threshold", "1.5", "--out", crops.to_str().unwrap()]), &["--shadow-threshold", "shadow_threshold", "(0, 1]"]);
+    assert!(!crops.exists(), "nothing is written for a refused command");
+    fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--from-loop", "--stride", "0", "--out", crops.to_str().unwrap()]), &["--stride", "≥ 1"]);
+    assert!(!crops.exists(), "nothing is written for a refused command");
 }

@@ -94,26 +94,7 @@ pub enum Command {
     #[command(subcommand)]
     Calib(ptz_side::CalibCommand),
     /// Extract labelled side-view PTZ crops from simulated traffic (for `train svm`).
-    DatasetPtz {
-        #[command(flatten)]
-        scenario: ScenarioArgs,
-        #[arg(long, default_value_t = 120.0)]
-        seconds: f64,
-        /// LUT file whose zoom law sets the zoom (default: the paper's law).
-        #[arg(long)]
-        lut: Option<PathBuf>,
-        /// Zoom of each view as a fraction of the zoom law (at least 1x); the live classify
-        /// views are at 1x on the simulated site (`classify_fill`), so 0 gives crops like theirs.
-        #[arg(long, default_value_t = 0.35)]
-        zoom_factor: f64,
-        /// Least IoU between a blob and the object's true PTZ box for the blob to be kept; lower
-        /// keeps the partial blobs (a roof lost to the background, a shadow joined) the live
-        /// loop also classifies.
-        #[arg(long, default_value_t = 0.5)]
-        min_iou: f64,
-        #[arg(long)]
-        out: PathBuf,
-    },
+    DatasetPtz(ptz_side::DatasetPtzArgs),
     /// Drive a real ONVIF PTZ camera: status, move, home, stop (JSON out).
     Ptz(ptz_camera::PtzArgs),
 }
@@ -168,7 +149,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Lut(c) => lut::run(c),
         Command::Serve(a) => serve::run(a),
         Command::Calib(c) => ptz_side::calib(c),
-        Command::DatasetPtz { scenario, seconds, lut, zoom_factor, min_iou, out } => ptz_side::dataset_ptz(&scenario, seconds, lut.as_deref(), zoom_factor, min_iou, &out),
+        Command::DatasetPtz(a) => ptz_side::dataset_ptz(&a),
         Command::Ptz(a) => ptz_camera::run(a),
     }
 }

@@ -8,7 +8,7 @@ use hybridcam::calib::zoom::{collect_zoom_samples, fit_zoom, zoom_samples_csv, Z
 use hybridcam::calib::SimPtzSession;
 use hybridcam::class::ObjectClass;
 use hybridcam::mapping::lut::{samples_to_csv, Lut};
-use hybridcam::lockstep::ptz_dataset::{test_ptz_models, train_ptz_models, write_ptz_dataset, PtzDatasetParams};
+use hybridcam::lockstep::ptz_dataset::{test_ptz_models, train_ptz_models, write_loop_dataset, write_ptz_dataset, PtzDatasetParams};
 use hybridcam::sim::scenario::Scenario;
 use hybridcam::sim::Simulator;
 use std::path::PathBuf;
@@ -138,25 +138,91 @@ pub fn train_svm(a: &TrainSvmArgs) -> anyhow::Result<()> {
     }))
 }
 
+#[derive(Debug, clap::Args)]
+pub struct DatasetPtzArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    #[arg(long, default_value_t = 120.0)]
+    seconds: f64,
+    /// LUT file whose zoom law sets the zoom (default: the paper's law; with `--from-loop`, the
+    /// LUT the loop steers by, default lut/default.json).
+    #[arg(long)]
+    lut: Option<PathBuf>,
+    /// Zoom of each view as a fraction of the zoom law (at least 1x); the live classify
+    /// views are at 1x on the simulated site (`classify_fill`), so 0 gives crops like theirs.
+    #[arg(long, default_value_t = 0.35)]
+    zoom_factor: f64,
+    /// Least IoU between a blob and the object's true PTZ box for the blob to be kept; lower
+    /// keeps the partial blobs (a roof lost to the background, a shadow joined) the live
+    /// loop also classifies.
+    #[arg(long, default_value_t = 0.5)]
+    min_iou: f64,
+    /// MOG2's shadow threshold for the blobs (default: the live loop's); give the one the
+    /// models will run with, since it decides how much of a pale body a blob keeps.
+    #[arg(long)]
+    shadow_threshold: Option<f64>,
+    /// Take the crops from the whole system running as in `eval` (the blobs the live loop
+    /// classifies, merges and half-absorbed bodies included) instead of one-object episodes.
+    #[arg(long)]
+    from_loop: bool,
+    /// With `--from-loop`: keep every n-th matching blob of a track.
+    #[arg(long, default_value_t = 2)]
+    stride: u32,
+    /// With `--from-loop`: the PTZ models the loop runs with (its blobs do not depend on them).
+    #[arg(long, default_value = "training/models/")]
+    ptz_models: PathBuf,
+    /// With `--from-loop`: the omni kNN model (default: training/models/knn.json).
+    #[arg(long)]
+    knn: Option<PathBuf>,
+    #[arg(long)]
+    out: PathBuf,
+}
+
 /// `hybridcam dataset-ptz`.
-pub fn dataset_ptz(scenario: &ScenarioArgs, seconds: f64, lut: Option<&std::path::Path>, zoom_factor: f64, min_iou: f64, out: &std::path::Path) -> anyhow::Result<()> {
-    if !(zoom_factor.is_finite() && zoom_factor >= 0.0) {
-        anyhow::bail!("--zoom-factor {zoom_factor}: must be a finite number ≥ 0");
+pub fn dataset_ptz(a: &DatasetPtzArgs) -> anyhow::Result<()> {
+    if !(a.zoom_factor.is_finite() && a.zoom_factor >= 0.0) {
+        anyhow::bail!("--zoom-factor {}: must be a finite number ≥ 0", a.zoom_factor);
     }
-    if !(min_iou > 0.0 && min_iou <= 1.0) {
-        anyhow::bail!("--min-iou {min_iou}: must be in (0, 1]");
+    if !(a.min_iou > 0.0 && a.min_iou <= 1.0) {
+        anyhow::bail!("--min-iou {}: must be in (0, 1]", a.min_iou);
     }
-    let sc = scenario.load()?;
-    let law = match lut {
-        Some(p) => Lut::load(p)?.zoom_law().copied().unwrap_or_else(hybridcam::mapping::zoom::ZoomLaw::paper_default),
-        None => hybridcam::mapping::zoom::ZoomLaw::paper_default(),
+    if a.stride == 0 {
+        anyhow::bail!("--stride 0: must be ≥ 1");
+    }
+    let mut foreground = hybridcam::ptz::foreground::ForegroundParams::default();
+    if let Some(t) = a.shadow_threshold {
+        foreground.shadow_threshold = t;
+    }
+    foreground.validate().map_err(|e| anyhow::anyhow!("--shadow-threshold {}: {e}", foreground.shadow_threshold))?;
+    let sc = a.scenario.load()?;
+    let counts = if a.from_loop {
+        let lut_path = repo_path(a.lut.as_deref().unwrap_or(std::path::Path::new("lut/default.json")));
+        let lut = Lut::load(&lut_path)?;
+        let models = hybridcam::classify::svm::PtzClassifier::load_dir(&repo_path(&a.ptz_models))?;
+        let knn_path = a.knn.clone().unwrap_or_else(|| repo_path(std::path::Path::new(super::omni::DEFAULT_KNN_MODEL)));
+        let knn = hybridcam::classify::knn::KnnModel::load(&knn_path)?;
+        let mut params = hybridcam::lockstep::hybrid_eval::HybridEvalParams { foreground, ..Default::default() };
+        params.omni.seconds = a.seconds;
+        let bar = progress_bar(0, "dataset");
+        let counts = write_loop_dataset(sc, &knn, &lut, &models, &params, a.min_iou, a.stride, &a.out, |i, n| {
+            bar.set_length(n);
+            bar.set_position(i);
+        })?;
+        bar.finish_and_clear();
+        counts
+    } else {
+        let law = match &a.lut {
+            Some(p) => Lut::load(p)?.zoom_law().copied().unwrap_or_else(hybridcam::mapping::zoom::ZoomLaw::paper_default),
+            None => hybridcam::mapping::zoom::ZoomLaw::paper_default(),
+        };
+        let params = PtzDatasetParams { seconds: a.seconds, zoom_law: law, zoom_factor: a.zoom_factor, min_iou: a.min_iou, foreground, ..Default::default() };
+        let bar = progress_bar((a.seconds * 10.0) as u64, "dataset");
+        let counts = write_ptz_dataset(sc, &params, &a.out, |t, _| bar.set_position((t * 10.0) as u64))?;
+        bar.finish_and_clear();
+        counts
     };
-    let params = PtzDatasetParams { seconds, zoom_law: law, zoom_factor, min_iou, ..Default::default() };
-    let bar = progress_bar((seconds * 10.0) as u64, "dataset");
-    let counts = write_ptz_dataset(sc, &params, out, |t, _| bar.set_position((t * 10.0) as u64))?;
-    bar.finish_and_clear();
     let by: std::collections::BTreeMap<&str, usize> = ObjectClass::ALL.iter().map(|c| (c.name(), counts[c.index()])).collect();
-    print_json(&serde_json::json!({ "out": out.display().to_string(), "crops": by }))
+    print_json(&serde_json::json!({ "out": a.out.display().to_string(), "crops": by }))
 }
 
 pub fn bench_ptz(scenario: &ScenarioArgs, models: &std::path::Path, frames: usize, input_frames: usize, json: bool) -> anyhow::Result<()> {

@@ -263,6 +263,23 @@ pub fn evaluate_hybrid(
     params: &HybridEvalParams,
     progress: impl FnMut(u64, u64),
 ) -> Result<HybridEvalReport, LockstepError> {
+    evaluate_hybrid_with(scenario, knn, omni, lut, models, params, progress, |_, _, _| Ok(()))
+}
+
+/// [`evaluate_hybrid`], calling `each_frame(sim, ptz_frame, ptz_output)` after the PTZ loop
+/// processed each frame, so the blobs the loop classified can be looked at against the truth
+/// (the loop's own training crops, [`super::ptz_dataset::write_loop_dataset`]).
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_hybrid_with(
+    scenario: Scenario,
+    knn: &KnnModel,
+    omni: Option<OmniConfig>,
+    lut: &Lut,
+    models: &PtzClassifier,
+    params: &HybridEvalParams,
+    progress: impl FnMut(u64, u64),
+    mut each_frame: impl FnMut(&Simulator, &BgrImage, &crate::ptz::pipeline::PtzOutput) -> Result<(), LockstepError>,
+) -> Result<HybridEvalReport, LockstepError> {
     let sim = Simulator::new(scenario)?;
     let s = sim.scenario();
     let (pw, ph) = (s.ptz.width as f64, s.ptz.height as f64);
@@ -320,6 +337,7 @@ pub fn evaluate_hybrid(
             best.map(|b| b.0)
         };
         diag.frame(&out, ptz.scheduler().job(), moving, sim, pw, ph, &predicted, &omni_object);
+        each_frame(sim, &frame, &out)?;
         if let Job::Follow { track_id, since_s, origin_track_id } = ptz.scheduler().job() {
             let truth = sim.truth();
             let boxes = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();

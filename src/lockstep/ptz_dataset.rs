@@ -9,13 +9,16 @@
 //! ≤ 240 px high) with `labels.csv` (`file,class,x,y,w,h` of the box inside the crop), so `train
 //! svm` sees exactly the boxes the loop will classify.
 
+use super::hybrid_eval::{evaluate_hybrid_with, HybridEvalParams};
 use super::LockstepError;
 use crate::class::ObjectClass;
 use crate::classify::hog::enlarge_to_aspect;
-use crate::classify::svm::PtzRoute;
+use crate::classify::knn::KnnModel;
+use crate::classify::svm::{PtzClassifier, PtzRoute};
 use crate::driver::PtzPose;
 use crate::geom::Rect;
 use crate::image::{BgrImage, GrayImage};
+use crate::mapping::lut::Lut;
 use crate::mapping::zoom::ZoomLaw;
 use crate::ptz::foreground::{ForegroundParams, ForegroundResult, PtzForeground};
 use crate::sim::scenario::Scenario;
@@ -65,8 +68,7 @@ pub type ClassCounts = [usize; 4];
 
 /// Writes crops and `labels.csv` into `out` (module docs); returns the counts per class.
 pub fn write_ptz_dataset(scenario: Scenario, p: &PtzDatasetParams, out: &Path, mut progress: impl FnMut(f64, f64)) -> Result<ClassCounts, LockstepError> {
-    let io = |e: std::io::Error| LockstepError::Invalid { what: "dataset-ptz output", reason: format!("{}: {e}", out.display()) };
-    std::fs::create_dir_all(out).map_err(io)?;
+    std::fs::create_dir_all(out).map_err(|e| LockstepError::Invalid { what: "dataset-ptz output", reason: format!("{}: {e}", out.display()) })?;
     let mut sim = Simulator::new(scenario)?;
     let t_end = p.seconds;
     let (w, h) = (sim.scenario().ptz.width as f64, sim.scenario().ptz.height as f64);
@@ -125,6 +127,12 @@ pub fn write_ptz_dataset(scenario: Scenario, p: &PtzDatasetParams, out: &Path, m
         }
         progress(sim.time_s(), t_end);
     }
+    append_labels(out, csv)?;
+    Ok(counts)
+}
+
+/// Appends `csv` (with its header) to `out/labels.csv`, so several runs can fill one directory.
+fn append_labels(out: &Path, csv: String) -> Result<(), LockstepError> {
     let labels = out.join("labels.csv");
     let mut existing = std::fs::read_to_string(&labels).unwrap_or_default();
     if existing.is_empty() {
@@ -132,7 +140,67 @@ pub fn write_ptz_dataset(scenario: Scenario, p: &PtzDatasetParams, out: &Path, m
     } else {
         existing.push_str(csv.split_once('\n').map_or("", |(_, rest)| rest));
     }
-    std::fs::write(&labels, existing).map_err(io)?;
+    std::fs::write(&labels, existing).map_err(|e| LockstepError::Invalid { what: "dataset-ptz output", reason: format!("{}: {e}", labels.display()) })
+}
+
+/// The live loop's own blobs as training crops (`dataset-ptz --from-loop`): the whole system runs
+/// as in `eval` ([`evaluate_hybrid_with`]) and every blob it classifies that matches a true PTZ
+/// box (IoU ≥ `min_iou`, wholly inside the frame, the object ≥ 80 % visible) is a sample of that
+/// object's class; every `stride`-th such blob of a track is kept. The episodes of
+/// [`write_ptz_dataset`] see one object at a time; the loop also sees the blobs merged, cut by a
+/// passing object or half-absorbed by the background that it will classify live. Which blobs the
+/// loop classifies does not depend on the PTZ models' answers (a job ends on a vote count), so
+/// the crops do not depend on the models the run used.
+#[allow(clippy::too_many_arguments)]
+pub fn write_loop_dataset(
+    scenario: Scenario,
+    knn: &KnnModel,
+    lut: &Lut,
+    models: &PtzClassifier,
+    params: &HybridEvalParams,
+    min_iou: f64,
+    stride: u32,
+    out: &Path,
+    progress: impl FnMut(u64, u64),
+) -> Result<ClassCounts, LockstepError> {
+    if !(min_iou > 0.0 && min_iou <= 1.0) || stride == 0 {
+        return Err(LockstepError::Invalid { what: "dataset-ptz", reason: format!("min_iou {min_iou} must be in (0, 1] and stride {stride} ≥ 1") });
+    }
+    std::fs::create_dir_all(out).map_err(|e| LockstepError::Invalid { what: "dataset-ptz output", reason: format!("{}: {e}", out.display()) })?;
+    let seed = scenario.seed;
+    let mut counts = [0usize; 4];
+    let mut csv = String::from("file,class,x,y,w,h\n");
+    let mut matched: std::collections::HashMap<u64, u32> = std::collections::HashMap::new();
+    let mut n = 0usize;
+    evaluate_hybrid_with(scenario, knn, None, lut, models, params, progress, |sim, frame, ptz_out| {
+        if ptz_out.votes_cast.is_empty() {
+            return Ok(());
+        }
+        let (w, h) = (frame.width as f64, frame.height as f64);
+        let truth = sim.truth();
+        let gray = frame.to_gray();
+        for &(track, b) in &ptz_out.votes_cast {
+            let best = truth.objects.iter().filter_map(|q| q.ptz_bbox.map(|pb| (q, pb.iou(&b)))).max_by(|a, b| a.1.total_cmp(&b.1));
+            let Some((q, iou)) = best else { continue };
+            let inside = b.x > 1.0 && b.y > 1.0 && b.right() < w - 1.0 && b.bottom() < h - 1.0;
+            if iou < min_iou || !inside || q.ptz_visible_fraction <= 0.8 {
+                continue;
+            }
+            let k = matched.entry(track).or_default();
+            *k += 1;
+            if !(*k - 1).is_multiple_of(stride) {
+                continue;
+            }
+            let name = format!("l{seed}_{n:06}.png");
+            let (crop, local) = crop_for_training(&gray, b, q.class);
+            crate::video::write_gray(&out.join(&name), &crop).map_err(|e| LockstepError::Invalid { what: "crop", reason: e.to_string() })?;
+            let _ = writeln!(csv, "{name},{},{:.1},{:.1},{:.1},{:.1}", q.class.name(), local.x, local.y, local.w, local.h);
+            counts[q.class.index()] += 1;
+            n += 1;
+        }
+        Ok(())
+    })?;
+    append_labels(out, csv)?;
     Ok(counts)
 }
 
@@ -270,6 +338,7 @@ pub fn test_ptz_models(models: &crate::classify::svm::PtzClassifier, dir: &Path)
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::classify::knn::KnnModel;
 
     /// Box and class of every crop a run wrote (file names differ between runs).
     fn kept(dir: &Path) -> Vec<(ObjectClass, [i64; 4])> {
@@ -291,5 +360,36 @@ mod tests {
         assert!(!strict.is_empty(), "the run has whole blobs to keep");
         assert!(strict.iter().all(|c| loose.contains(c)), "the episodes are the same; only the filter differs");
         assert!(loose.len() > strict.len(), "partial blobs are kept at 0.3: {} against {}", loose.len(), strict.len());
+    }
+
+    fn repo(p: &str) -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+    }
+
+    #[test]
+    fn the_loops_own_crops_depend_only_on_the_filter_and_the_stride() {
+        let knn = KnnModel::load(&repo("training/models/knn.json")).unwrap();
+        let lut = Lut::load(&repo("lut/default.json")).unwrap();
+        let models = PtzClassifier::load_dir(&repo("training/models")).unwrap();
+        let mut params = HybridEvalParams::default();
+        params.omni.seconds = 10.0;
+        let run = |min_iou: f64, stride: u32| {
+            let dir = tempfile::tempdir().unwrap();
+            let sc = Scenario::load(&Scenario::default_path(), Some(1), &[]).unwrap();
+            let counts = write_loop_dataset(sc, &knn, &lut, &models, &params, min_iou, stride, dir.path(), |_, _| {}).unwrap();
+            let crops = kept(dir.path());
+            assert_eq!(counts.iter().sum::<usize>(), crops.len());
+            crops
+        };
+        let (strict, loose, sparse) = (run(0.7, 1), run(0.3, 1), run(0.3, 2));
+        assert!(!strict.is_empty(), "the loop classifies whole blobs in 10 s of traffic");
+        assert!(strict.iter().all(|c| loose.contains(c)), "the loop's blobs are the same; only the filter differs");
+        assert!(loose.len() > strict.len(), "partial blobs are kept at 0.3: {} against {}", loose.len(), strict.len());
+        assert!(sparse.iter().all(|c| loose.contains(c)));
+        assert!(sparse.len() * 2 >= loose.len() && sparse.len() < loose.len(), "every other blob of a track: {} of {}", sparse.len(), loose.len());
+        let dir = tempfile::tempdir().unwrap();
+        let sc = Scenario::load(&Scenario::default_path(), Some(1), &[]).unwrap();
+        assert!(write_loop_dataset(sc.clone(), &knn, &lut, &models, &params, 0.0, 1, dir.path(), |_, _| {}).is_err());
+        assert!(write_loop_dataset(sc, &knn, &lut, &models, &params, 0.5, 0, dir.path(), |_, _| {}).is_err());
     }
 }
