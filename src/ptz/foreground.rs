@@ -51,7 +51,11 @@ pub struct ForegroundParams {
     /// OpenCV's automatic 1/min(frames, history). The automatic rate is 1/n for a young
     /// model, so an object that enters the view n frames after a restart is absorbed into the
     /// background within a few frames (blob fragments); a fixed rate of 1/history keeps the
-    /// restart frame's background and still follows slow light changes.
+    /// restart frame's background and still follows slow light changes. Measured around it
+    /// (README, "Tried after the speed-up"): lower rates keep the ghost of an object that stood
+    /// in the restart frame longer, higher ones take a passing vehicle into the background;
+    /// 0.001 and 0.0025 lost 3–4 right answers on seeds 201–204, 0.01 lost 2 there (level on
+    /// 205–208), 0.02 lost more.
     pub learning_rate: f64,
     /// MOG2's shadow threshold τ (0, 1]: a pixel darker than the background by a factor in
     /// [τ, 1] with the same chromaticity is marked shadow and dropped. OpenCV's 0.5 also drops
