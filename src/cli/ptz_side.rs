@@ -148,8 +148,9 @@ pub struct DatasetPtzArgs {
     /// LUT the loop steers by, default lut/default.json).
     #[arg(long)]
     lut: Option<PathBuf>,
-    /// Zoom of each view as a fraction of the zoom law (at least 1x); the live classify
-    /// views are at 1x on the simulated site (`classify_fill`), so 0 gives crops like theirs.
+    /// Zoom of each episode's view as a fraction of the zoom law (at least 1x); the live
+    /// classify views are at 1x on the simulated site (`classify_fill`), so 0 gives crops like
+    /// theirs. Not used with `--from-loop`, whose views are the loop's own.
     #[arg(long, default_value_t = 0.35)]
     zoom_factor: f64,
     /// Least IoU between a blob and the object's true PTZ box for the blob to be kept; lower

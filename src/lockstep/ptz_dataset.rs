@@ -8,6 +8,10 @@
 //! PNGs (the box enlarged to its HOG window's aspect plus a margin for the augmentation, shrunk to
 //! ≤ 240 px high) with `labels.csv` (`file,class,x,y,w,h` of the box inside the crop), so `train
 //! svm` sees exactly the boxes the loop will classify.
+//!
+//! [`write_loop_dataset`] (`--from-loop`) takes the crops from the whole system running instead:
+//! the blobs the live loop classified, merged and cut ones included (tried, not shipped:
+//! training/README.md).
 
 use super::hybrid_eval::{evaluate_hybrid_with, HybridEvalParams};
 use super::LockstepError;
@@ -338,7 +342,6 @@ pub fn test_ptz_models(models: &crate::classify::svm::PtzClassifier, dir: &Path)
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::classify::knn::KnnModel;
 
     /// Box and class of every crop a run wrote (file names differ between runs).
     fn kept(dir: &Path) -> Vec<(ObjectClass, [i64; 4])> {

@@ -365,11 +365,19 @@ impl PtzVotes {
     pub fn ptz_only_class(&self) -> Option<ObjectClass> {
         argmax(&self.ptz_only)
     }
-    /// The hybrid answer: the vote of the SVM the omni class picks.
+    /// The hybrid answer: the vote of the SVM the omni class picks. A tie that includes the
+    /// omni class goes to it (the omni side chose this SVM, and the SVM did not decide), not to
+    /// whichever class comes first in the index order.
     pub fn hybrid_class(&self, omni: ObjectClass) -> Option<ObjectClass> {
-        match PtzRoute::for_class(omni) {
-            PtzRoute::PedestrianMotorcycle => argmax(&self.ped_moto_svm),
-            PtzRoute::CarVan => argmax(&self.car_van_svm),
+        let v = match PtzRoute::for_class(omni) {
+            PtzRoute::PedestrianMotorcycle => &self.ped_moto_svm,
+            PtzRoute::CarVan => &self.car_van_svm,
+        };
+        let top = v.iter().copied().max().unwrap_or(0);
+        if top > 0 && v[omni.index()] == top {
+            Some(omni)
+        } else {
+            argmax(v)
         }
     }
     /// The route the PTZ-only decider picked most often.
@@ -1247,6 +1255,27 @@ pub fn associate(tracks: &[(u64, Point2)], blobs: &[Rect], margin: f64) -> Vec<(
     }
     let claimed_once = |i: usize| claims.iter().filter(|c| c.1 == i).count() == 1;
     claims.iter().copied().filter(|c| claimed_once(c.1)).collect()
+}
+
+#[cfg(test)]
+mod vote_tests {
+    use super::*;
+
+    #[test]
+    fn a_tied_hybrid_vote_goes_to_the_omni_class_and_a_clear_one_to_the_svm() {
+        let v = |car_van: [u32; 4], ped_moto: [u32; 4]| PtzVotes { frames: 6, car_van_svm: car_van, ped_moto_svm: ped_moto, ..Default::default() };
+        let (van, car, moto, ped) = (ObjectClass::Van, ObjectClass::Car, ObjectClass::Motorcycle, ObjectClass::Pedestrian);
+        assert_eq!((van.index(), car.index(), moto.index(), ped.index()), (0, 1, 2, 3));
+        let tied = v([3, 3, 0, 0], [0, 0, 3, 3]);
+        assert_eq!(tied.hybrid_class(car), Some(car));
+        assert_eq!(tied.hybrid_class(van), Some(van));
+        assert_eq!(tied.hybrid_class(ped), Some(ped));
+        assert_eq!(tied.hybrid_class(moto), Some(moto));
+        let clear = v([4, 2, 0, 0], [0, 0, 1, 5]);
+        assert_eq!(clear.hybrid_class(car), Some(van));
+        assert_eq!(clear.hybrid_class(moto), Some(ped));
+        assert_eq!(v([0; 4], [0; 4]).hybrid_class(car), None);
+    }
 }
 
 #[cfg(test)]
