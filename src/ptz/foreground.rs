@@ -40,6 +40,9 @@ impl From<opencv::Error> for ForegroundError {
 #[serde(deny_unknown_fields, default)]
 pub struct ForegroundParams {
     pub history: i32,
+    /// MOG2's squared Mahalanobis distance for a pixel to be foreground (OpenCV's 16). 9, for
+    /// a dark car on dark asphalt, and 25 both lost right answers on the simulated site
+    /// (README, "Tried after the speed-up").
     pub var_threshold: f64,
     /// Still frames after a restart before blobs are reported.
     pub warmup_frames: u32,
