@@ -66,7 +66,9 @@ pub struct ForegroundParams {
     /// (van blobs of H/W 0.23–0.26 against 0.41–0.47 true on seed 204). It stays at 0.5: on the
     /// simulated site (seeds 201–204, 120 s) 0.7 gave 196 objects with a PTZ vote and 169 right,
     /// 0.85 191 and 167, against 201 and 171 — the vehicle keeps more of its blob, but its
-    /// ground shadow joins it. A site with darker shadows or vehicles may want it higher.
+    /// ground shadow joins it. With models retrained on 0.7 blobs (`dataset-ptz
+    /// --shadow-threshold`), 0.7 gave 175 of 179 right against 179 of 183 at 0.5 with the
+    /// current models (README). A site with darker shadows or vehicles may want it higher.
     pub shadow_threshold: f64,
 }
 
