@@ -213,7 +213,9 @@ pub struct PtzLoopConfig {
     /// A wide margin lets a track claim the blob of a neighbour when its own object has none
     /// (13 of 30 wrong hybrid answers had most votes from other objects' blobs or none). Seeds
     /// 201–204, 120 s, objects with a PTZ vote / hybrid right / system right: 0.5: 201 / 171 /
-    /// 210, 0.2: 200 / 173 / 213, 0: 195 / 169 / 214.
+    /// 210, 0.2: 200 / 173 / 213, 0: 195 / 169 / 214. With the current tracker and models
+    /// (hybrid right / voted, system right): 0.1: 178 / 182, 238; 0.2: 179 / 183, 238; 0.35:
+    /// 177 / 184, 235.
     pub assoc_margin: f64,
     /// Blobs closer than this to the frame edge (px) are not classified: the object is cut off,
     /// so neither its H/W nor its HOG describes its class.
