@@ -26,6 +26,7 @@ use crate::mapping::lut::Lut;
 use crate::mapping::zoom::ZoomLaw;
 use crate::ptz::foreground::{ForegroundParams, ForegroundResult, PtzForeground};
 use crate::sim::scenario::Scenario;
+use crate::sim::truth::FrameTruth;
 use crate::sim::Simulator;
 use nalgebra::Vector3;
 use std::collections::HashSet;
@@ -79,10 +80,7 @@ pub fn write_ptz_dataset(scenario: Scenario, p: &PtzDatasetParams, out: &Path, m
     let mut omni = BgrImage::new(0, 0);
     let mut ptz = BgrImage::new(0, 0);
     let mut done: HashSet<u32> = HashSet::new();
-    let mut counts = [0usize; 4];
-    let mut csv = String::from("file,class,x,y,w,h\n");
-    let mut n = 0usize;
-    let seed = sim.scenario().seed;
+    let mut sink = CropSink::new(out, format!("s{}", sim.scenario().seed));
     while sim.time_s() < t_end {
         sim.render_omni(&mut omni);
         let truth = sim.truth();
@@ -106,24 +104,10 @@ pub fn write_ptz_dataset(scenario: Scenario, p: &PtzDatasetParams, out: &Path, m
             sim.render_ptz(pose, pose, &mut ptz);
             let r = fg.feed(&ptz, false).map_err(|e| LockstepError::Invalid { what: "foreground", reason: e.to_string() })?;
             if let ForegroundResult::Ready { blob: Some(b) } = r {
-                let t = sim.truth();
-                let best = t
-                    .objects
-                    .iter()
-                    .filter_map(|q| q.ptz_bbox.map(|pb| (q, pb.iou(&b.bbox))))
-                    .max_by(|a, b| a.1.total_cmp(&b.1));
-                if let Some((q, iou)) = best {
-                    let inside = b.bbox.x > 1.0 && b.bbox.y > 1.0 && b.bbox.right() < w - 1.0 && b.bbox.bottom() < h - 1.0;
-                    if iou >= p.min_iou && inside && q.ptz_visible_fraction > 0.8 {
-                        matched += 1;
-                        if matched.is_multiple_of(p.stride) {
-                            let name = format!("s{seed}_{n:06}.png");
-                            let (crop, local) = crop_for_training(&ptz.to_gray(), b.bbox, q.class);
-                            crate::video::write_gray(&out.join(&name), &crop).map_err(|e| LockstepError::Invalid { what: "crop", reason: e.to_string() })?;
-                            let _ = writeln!(csv, "{name},{},{:.1},{:.1},{:.1},{:.1}", q.class.name(), local.x, local.y, local.w, local.h);
-                            counts[q.class.index()] += 1;
-                            n += 1;
-                        }
+                if let Some(class) = sample_class(&sim.truth(), b.bbox, (w, h), p.min_iou) {
+                    matched += 1;
+                    if matched.is_multiple_of(p.stride) {
+                        sink.write(&ptz.to_gray(), b.bbox, class)?;
                     }
                 }
             }
@@ -131,8 +115,47 @@ pub fn write_ptz_dataset(scenario: Scenario, p: &PtzDatasetParams, out: &Path, m
         }
         progress(sim.time_s(), t_end);
     }
-    append_labels(out, csv)?;
-    Ok(counts)
+    sink.finish()
+}
+
+/// The class a blob is a training sample of: that of the true PTZ box it overlaps most, when the
+/// IoU is at least `min_iou`, the blob lies wholly inside the frame and the object is more than
+/// 80 % visible.
+fn sample_class(truth: &FrameTruth, b: Rect, (w, h): (f64, f64), min_iou: f64) -> Option<ObjectClass> {
+    let (q, iou) = truth.objects.iter().filter_map(|q| q.ptz_bbox.map(|pb| (q, pb.iou(&b)))).max_by(|a, b| a.1.total_cmp(&b.1))?;
+    let inside = b.x > 1.0 && b.y > 1.0 && b.right() < w - 1.0 && b.bottom() < h - 1.0;
+    (iou >= min_iou && inside && q.ptz_visible_fraction > 0.8).then_some(q.class)
+}
+
+/// Crops written into one directory (`PREFIX_NNNNNN.png`) and their `labels.csv` rows.
+struct CropSink<'a> {
+    out: &'a Path,
+    prefix: String,
+    csv: String,
+    counts: ClassCounts,
+    n: usize,
+}
+
+impl<'a> CropSink<'a> {
+    fn new(out: &'a Path, prefix: String) -> Self {
+        Self { out, prefix, csv: String::from("file,class,x,y,w,h\n"), counts: [0; 4], n: 0 }
+    }
+
+    fn write(&mut self, gray: &GrayImage, bbox: Rect, class: ObjectClass) -> Result<(), LockstepError> {
+        let name = format!("{}_{:06}.png", self.prefix, self.n);
+        let (crop, local) = crop_for_training(gray, bbox, class);
+        crate::video::write_gray(&self.out.join(&name), &crop).map_err(|e| LockstepError::Invalid { what: "crop", reason: e.to_string() })?;
+        let _ = writeln!(self.csv, "{name},{},{:.1},{:.1},{:.1},{:.1}", class.name(), local.x, local.y, local.w, local.h);
+        self.counts[class.index()] += 1;
+        self.n += 1;
+        Ok(())
+    }
+
+    /// Appends the rows to the directory's `labels.csv`; the counts per class written.
+    fn finish(self) -> Result<ClassCounts, LockstepError> {
+        append_labels(self.out, self.csv)?;
+        Ok(self.counts)
+    }
 }
 
 /// Appends `csv` (with its header) to `out/labels.csv`, so several runs can fill one directory.
@@ -171,11 +194,8 @@ pub fn write_loop_dataset(
         return Err(LockstepError::Invalid { what: "dataset-ptz", reason: format!("min_iou {min_iou} must be in (0, 1] and stride {stride} ≥ 1") });
     }
     std::fs::create_dir_all(out).map_err(|e| LockstepError::Invalid { what: "dataset-ptz output", reason: format!("{}: {e}", out.display()) })?;
-    let seed = scenario.seed;
-    let mut counts = [0usize; 4];
-    let mut csv = String::from("file,class,x,y,w,h\n");
+    let mut sink = CropSink::new(out, format!("l{}", scenario.seed));
     let mut matched: std::collections::HashMap<u64, u32> = std::collections::HashMap::new();
-    let mut n = 0usize;
     evaluate_hybrid_with(scenario, knn, None, lut, models, params, progress, |sim, frame, ptz_out| {
         if ptz_out.votes_cast.is_empty() {
             return Ok(());
@@ -184,28 +204,16 @@ pub fn write_loop_dataset(
         let truth = sim.truth();
         let gray = frame.to_gray();
         for &(track, b) in &ptz_out.votes_cast {
-            let best = truth.objects.iter().filter_map(|q| q.ptz_bbox.map(|pb| (q, pb.iou(&b)))).max_by(|a, b| a.1.total_cmp(&b.1));
-            let Some((q, iou)) = best else { continue };
-            let inside = b.x > 1.0 && b.y > 1.0 && b.right() < w - 1.0 && b.bottom() < h - 1.0;
-            if iou < min_iou || !inside || q.ptz_visible_fraction <= 0.8 {
-                continue;
-            }
+            let Some(class) = sample_class(&truth, b, (w, h), min_iou) else { continue };
             let k = matched.entry(track).or_default();
             *k += 1;
-            if !(*k - 1).is_multiple_of(stride) {
-                continue;
+            if (*k - 1).is_multiple_of(stride) {
+                sink.write(&gray, b, class)?;
             }
-            let name = format!("l{seed}_{n:06}.png");
-            let (crop, local) = crop_for_training(&gray, b, q.class);
-            crate::video::write_gray(&out.join(&name), &crop).map_err(|e| LockstepError::Invalid { what: "crop", reason: e.to_string() })?;
-            let _ = writeln!(csv, "{name},{},{:.1},{:.1},{:.1},{:.1}", q.class.name(), local.x, local.y, local.w, local.h);
-            counts[q.class.index()] += 1;
-            n += 1;
         }
         Ok(())
     })?;
-    append_labels(out, csv)?;
-    Ok(counts)
+    sink.finish()
 }
 
 /// The crop saved for a box: its HOG window's aspect, 1.3x for the augmentation's shifts and
