@@ -1,6 +1,6 @@
 //! The PTZ loop per frame on simulated 1024x768 PTZ frames (`hybridcam::ptz::bench`): MOG2 alone
-//! and the whole MOG2 → blob → crop → HOG → SVM frame, ours (MOG2 on the 4x-shrunk frame) against
-//! the full-resolution baseline in the same run. HOG, SVM predict and SVM training per stage are
+//! and the whole MOG2 → blob → crop → HOG → SVM frame, ours (MOG2 on the 4x-shrunk frame, with
+//! and without the mask closing) against the full-resolution baseline in the same run. HOG, SVM predict and SVM training per stage are
 //! in `benches/classify.rs`.
 //!
 //! `cargo bench --bench ptz` (set CARGO_TARGET_DIR as usual).
@@ -21,7 +21,9 @@ fn ptz(c: &mut Criterion) {
     let ours = ForegroundParams::default();
     let mut g = c.benchmark_group("ptz_loop_1024x768");
     g.sample_size(30);
-    for (name, p) in [("ours_downscale4", ours), ("baseline_full_res", ForegroundParams { downscale: 1, ..ours })] {
+    // The mask closing's cost: ours without it.
+    let variants = [("ours_downscale4", ours), ("ours_no_closing", ForegroundParams { close_px: 0.0, ..ours }), ("baseline_full_res", ForegroundParams { downscale: 1, ..ours })];
+    for (name, p) in variants {
         let mut fg = PtzForeground::new(p).unwrap();
         let mut k = 0;
         g.bench_function(format!("mog2_{name}"), |b| {

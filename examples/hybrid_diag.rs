@@ -63,6 +63,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "learning_rate" => p.foreground.learning_rate = f()?,
         "history" => p.foreground.history = v.parse()?,
         "var_threshold" => p.foreground.var_threshold = f()?,
+        "close_px" => p.foreground.close_px = f()?,
         other => return Err(format!("unknown loop setting {other}").into()),
     }
     Ok(())

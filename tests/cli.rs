@@ -68,6 +68,7 @@ fn scenario_and_lut_errors_name_the_key_and_the_file() {
     fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--min-iou", "0", "--out", crops.to_str().unwrap()]), &["--min-iou", "(0, 1]"]);
     assert!(!crops.exists(), "nothing is written for a refused command");
     fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--shadow-threshold", "1.5", "--out", crops.to_str().unwrap()]), &["--shadow-threshold", "shadow_threshold", "(0, 1]"]);
+    fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--close-px=-4", "--out", crops.to_str().unwrap()]), &["--close-px", "close_px", "[0, 256]"]);
     assert!(!crops.exists(), "nothing is written for a refused command");
     fails_with(&hybridcam(&["dataset-ptz", "--seconds", "1", "--from-loop", "--stride", "0", "--out", crops.to_str().unwrap()]), &["--stride", "≥ 1"]);
     assert!(!crops.exists(), "nothing is written for a refused command");

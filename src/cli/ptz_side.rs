@@ -162,6 +162,10 @@ pub struct DatasetPtzArgs {
     /// models will run with, since it decides how much of a pale body a blob keeps.
     #[arg(long)]
     shadow_threshold: Option<f64>,
+    /// The closing of the foreground mask for the blobs, full-resolution px (default: the live
+    /// loop's); like the shadow threshold, give the one the models will run with.
+    #[arg(long)]
+    close_px: Option<f64>,
     /// Take the crops from the whole system running as in `eval` (the blobs the live loop
     /// classifies, merges and half-absorbed bodies included) instead of one-object episodes.
     #[arg(long)]
@@ -194,7 +198,13 @@ pub fn dataset_ptz(a: &DatasetPtzArgs) -> anyhow::Result<()> {
     if let Some(t) = a.shadow_threshold {
         foreground.shadow_threshold = t;
     }
-    foreground.validate().map_err(|e| anyhow::anyhow!("--shadow-threshold {}: {e}", foreground.shadow_threshold))?;
+    if let Some(c) = a.close_px {
+        foreground.close_px = c;
+    }
+    foreground.validate().map_err(|e| match e {
+        hybridcam::ptz::foreground::ForegroundError::Param { name: "close_px", .. } => anyhow::anyhow!("--close-px {}: {e}", foreground.close_px),
+        _ => anyhow::anyhow!("--shadow-threshold {}: {e}", foreground.shadow_threshold),
+    })?;
     let sc = a.scenario.load()?;
     let counts = if a.from_loop {
         let lut_path = repo_path(a.lut.as_deref().unwrap_or(std::path::Path::new("lut/default.json")));

@@ -70,11 +70,21 @@ pub struct ForegroundParams {
     /// --shadow-threshold`), 0.7 gave 175 of 179 right against 179 of 183 at 0.5 with the
     /// current models (README). A site with darker shadows or vehicles may want it higher.
     pub shadow_threshold: f64,
+    /// Side (full-resolution px, rounded to whole downscaled px) of the square closing
+    /// (dilate, then erode) after the opening; 0: none. MOG2 keeps only the parts of a dark or
+    /// pale vehicle that differ from the asphalt (windows, roof, wheels), as separate blobs,
+    /// and the largest alone has the wrong shape for the car/van SVM. At 16 px the classified
+    /// blobs overlap their object's true box better (mean IoU, seeds 201–204 dense and sparse:
+    /// vans 0.81 → 0.85, cars 0.84 → 0.85, motorcycles 0.77 → 0.86, pedestrians 0.94 → 0.92)
+    /// and the hybrid answers gain; the PTZ-only route loses, because a motorcycle's blob,
+    /// true-shaped now, sits nearer the H/W decider's threshold (README, "Closing the PTZ
+    /// mask"). 12 px changed little; 20 px joined neighbouring objects.
+    pub close_px: f64,
 }
 
 impl Default for ForegroundParams {
     fn default() -> Self {
-        Self { history: 200, var_threshold: 16.0, warmup_frames: 5, min_area_px: 600.0, downscale: 4, learning_rate: 1.0 / 200.0, shadow_threshold: 0.5 }
+        Self { history: 200, var_threshold: 16.0, warmup_frames: 5, min_area_px: 600.0, downscale: 4, learning_rate: 1.0 / 200.0, shadow_threshold: 0.5, close_px: 16.0 }
     }
 }
 
@@ -98,6 +108,9 @@ impl ForegroundParams {
         }
         if !(self.min_area_px.is_finite() && self.min_area_px >= 0.0) {
             return bad("min_area_px", "must be ≥ 0");
+        }
+        if !(self.close_px.is_finite() && (0.0..=256.0).contains(&self.close_px)) {
+            return bad("close_px", "must be in [0, 256]");
         }
         Ok(())
     }
@@ -133,6 +146,8 @@ pub struct PtzForeground {
     mask: Mat,
     clean: Mat,
     kernel: Mat,
+    /// The closing's kernel (`close_px`), if any.
+    close_kernel: Option<Mat>,
     labels: Mat,
     stats: Mat,
     centroids: Mat,
@@ -144,6 +159,8 @@ impl PtzForeground {
     pub fn new(params: ForegroundParams) -> Result<Self, ForegroundError> {
         params.validate()?;
         let kernel = imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(3, 3), Point::new(-1, -1))?;
+        let side = (params.close_px / params.downscale as f64).round() as i32;
+        let close_kernel = if side > 0 { Some(imgproc::get_structuring_element(imgproc::MORPH_RECT, Size::new(side, side), Point::new(-1, -1))?) } else { None };
         Ok(Self {
             params,
             mog: Self::mog2(&params)?,
@@ -154,6 +171,7 @@ impl PtzForeground {
             mask: Mat::default(),
             clean: Mat::default(),
             kernel,
+            close_kernel,
             labels: Mat::default(),
             stats: Mat::default(),
             centroids: Mat::default(),
@@ -217,6 +235,10 @@ impl PtzForeground {
         imgproc::threshold(&self.mask, &mut fg, 200.0, 255.0, imgproc::THRESH_BINARY)?;
         let border = imgproc::morphology_default_border_value()?;
         imgproc::morphology_ex(&fg, &mut self.clean, imgproc::MORPH_OPEN, &self.kernel, Point::new(-1, -1), 1, BORDER_CONSTANT, border)?;
+        if let Some(k) = &self.close_kernel {
+            imgproc::morphology_ex(&self.clean, &mut fg, imgproc::MORPH_CLOSE, k, Point::new(-1, -1), 1, BORDER_CONSTANT, border)?;
+            std::mem::swap(&mut fg, &mut self.clean);
+        }
         if self.still_frames <= self.params.warmup_frames {
             return Ok(ForegroundResult::WarmingUp { remaining: self.params.warmup_frames + 1 - self.still_frames });
         }
@@ -359,6 +381,38 @@ mod tests {
         assert!(dark_object_blob(0.7) > 0.9 * 2000.0, "{}", dark_object_blob(0.7));
         for bad in [0.0, 1.2, f64::NAN] {
             assert!(PtzForeground::new(ForegroundParams { shadow_threshold: bad, ..Default::default() }).is_err(), "{bad}");
+        }
+    }
+
+    /// Blobs of an object MOG2 sees as two parts (a roof 80 x 20 px and a wheel band 80 x 16
+    /// px below it, 8 px apart), at a closing of `close_px`.
+    fn two_part_object_blobs(close_px: f64) -> Vec<Rect> {
+        let mut fg = PtzForeground::new(ForegroundParams { downscale: 2, warmup_frames: 2, min_area_px: 100.0, close_px, ..Default::default() }).unwrap();
+        for _ in 0..6 {
+            fg.feed(&scene(None), false).unwrap();
+        }
+        let mut img = scene(None);
+        for (y0, y1) in [(60, 80), (88, 104)] {
+            for y in y0..y1 {
+                for x in 100..180 {
+                    img.set(x, y, [230, 240, 250]);
+                }
+            }
+        }
+        assert!(matches!(fg.feed(&img, false).unwrap(), ForegroundResult::Ready { .. }));
+        fg.blobs().iter().map(|b| b.bbox).collect()
+    }
+
+    #[test]
+    fn a_closing_joins_the_parts_of_one_object_into_one_box() {
+        let apart = two_part_object_blobs(0.0);
+        assert_eq!(apart.len(), 2, "{apart:?}");
+        let joined = two_part_object_blobs(12.0);
+        assert_eq!(joined.len(), 1, "{joined:?}");
+        let b = joined[0];
+        assert!((b.x - 100.0).abs() <= 2.0 && (b.w - 80.0).abs() <= 4.0 && (b.y - 60.0).abs() <= 2.0 && (b.h - 44.0).abs() <= 4.0, "{b:?}");
+        for bad in [-1.0, 1e6, f64::NAN] {
+            assert!(PtzForeground::new(ForegroundParams { close_px: bad, ..Default::default() }).is_err(), "{bad}");
         }
     }
 
