@@ -1,7 +1,7 @@
 //! The PTZ loop per frame on simulated 1024x768 PTZ frames (`hybridcam::ptz::bench`): MOG2 alone
 //! and the whole MOG2 → blob → crop → HOG → SVM frame, ours (MOG2 on the 4x-shrunk frame, with
-//! and without the mask closing) against the full-resolution baseline in the same run. HOG, SVM predict and SVM training per stage are
-//! in `benches/classify.rs`.
+//! and without the mask closing) against the full-resolution baseline in the same run. HOG, SVM
+//! predict and SVM training per stage are in `benches/classify.rs`.
 //!
 //! `cargo bench --bench ptz` (set CARGO_TARGET_DIR as usual).
 

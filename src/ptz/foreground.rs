@@ -74,8 +74,8 @@ pub struct ForegroundParams {
     /// (dilate, then erode) after the opening; 0: none. MOG2 keeps only the parts of a dark or
     /// pale vehicle that differ from the asphalt (windows, roof, wheels), as separate blobs,
     /// and the largest alone has the wrong shape for the car/van SVM. At 16 px the classified
-    /// blobs overlap their object's true box better (mean IoU, seeds 201–204 dense and sparse:
-    /// vans 0.81 → 0.85, cars 0.84 → 0.85, motorcycles 0.77 → 0.86, pedestrians 0.94 → 0.92)
+    /// blobs overlap their object's true box better (mean IoU, seeds 201–208: vans 0.73 → 0.77,
+    /// cars 0.79 → 0.82, motorcycles 0.74 → 0.85; pedestrians 0.94 → 0.89)
     /// and the hybrid answers gain; the PTZ-only route loses, because a motorcycle's blob,
     /// true-shaped now, sits nearer the H/W decider's threshold (README, "Closing the PTZ
     /// mask"). 12 px changed little; 20 px joined neighbouring objects.
