@@ -75,10 +75,11 @@ pub struct ForegroundParams {
     /// pale vehicle that differ from the asphalt (windows, roof, wheels), as separate blobs,
     /// and the largest alone has the wrong shape for the car/van SVM. At 16 px the classified
     /// blobs overlap their object's true box better (mean IoU, seeds 201–208: vans 0.73 → 0.77,
-    /// cars 0.79 → 0.82, motorcycles 0.74 → 0.85; pedestrians 0.94 → 0.89)
-    /// and the hybrid answers gain; the PTZ-only route loses, because a motorcycle's blob,
-    /// true-shaped now, sits nearer the H/W decider's threshold (README, "Closing the PTZ
-    /// mask"). 12 px changed little; 20 px joined neighbouring objects.
+    /// cars 0.79 → 0.82, motorcycles 0.74 → 0.85; pedestrians 0.94 → 0.89) and the hybrid
+    /// answers gain; the PTZ-only route loses, because a motorcycle's blob, true-shaped now,
+    /// sits nearer the H/W decider's threshold (README, "Closing the PTZ mask"). 12 px changed
+    /// little; 20 px joined neighbouring objects. The shipped PTZ models were trained on blobs
+    /// closed the same way (`dataset-ptz` uses these parameters; training/README).
     pub close_px: f64,
 }
 
