@@ -73,7 +73,7 @@ pub type ClassCounts = [usize; 4];
 
 /// Writes crops and `labels.csv` into `out` (module docs); returns the counts per class.
 pub fn write_ptz_dataset(scenario: Scenario, p: &PtzDatasetParams, out: &Path, mut progress: impl FnMut(f64, f64)) -> Result<ClassCounts, LockstepError> {
-    std::fs::create_dir_all(out).map_err(|e| LockstepError::Invalid { what: "dataset-ptz output", reason: format!("{}: {e}", out.display()) })?;
+    std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
     let mut sim = Simulator::new(scenario)?;
     let t_end = p.seconds;
     let (w, h) = (sim.scenario().ptz.width as f64, sim.scenario().ptz.height as f64);
@@ -158,6 +158,11 @@ impl<'a> CropSink<'a> {
     }
 }
 
+/// An I/O failure on a dataset file or directory, naming it.
+fn output_error(path: &Path, e: std::io::Error) -> LockstepError {
+    LockstepError::Invalid { what: "dataset-ptz output", reason: format!("{}: {e}", path.display()) }
+}
+
 /// Appends `csv` (with its header) to `out/labels.csv`, so several runs can fill one directory.
 fn append_labels(out: &Path, csv: String) -> Result<(), LockstepError> {
     let labels = out.join("labels.csv");
@@ -167,7 +172,7 @@ fn append_labels(out: &Path, csv: String) -> Result<(), LockstepError> {
     } else {
         existing.push_str(csv.split_once('\n').map_or("", |(_, rest)| rest));
     }
-    std::fs::write(&labels, existing).map_err(|e| LockstepError::Invalid { what: "dataset-ptz output", reason: format!("{}: {e}", labels.display()) })
+    std::fs::write(&labels, existing).map_err(|e| output_error(&labels, e))
 }
 
 /// The live loop's own blobs as training crops (`dataset-ptz --from-loop`): the whole system runs
@@ -193,7 +198,7 @@ pub fn write_loop_dataset(
     if !(min_iou > 0.0 && min_iou <= 1.0) || stride == 0 {
         return Err(LockstepError::Invalid { what: "dataset-ptz", reason: format!("min_iou {min_iou} must be in (0, 1] and stride {stride} ≥ 1") });
     }
-    std::fs::create_dir_all(out).map_err(|e| LockstepError::Invalid { what: "dataset-ptz output", reason: format!("{}: {e}", out.display()) })?;
+    std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
     let mut sink = CropSink::new(out, format!("l{}", scenario.seed));
     let mut matched: std::collections::HashMap<u64, u32> = std::collections::HashMap::new();
     evaluate_hybrid_with(scenario, knn, None, lut, models, params, progress, |sim, frame, ptz_out| {

@@ -145,6 +145,8 @@ pub struct PtzForeground {
     frames: u64,
     small: BgrImage,
     mask: Mat,
+    /// The foreground (no shadows) before clean-up; kept to reuse its buffer.
+    fg: Mat,
     clean: Mat,
     kernel: Mat,
     /// The closing's kernel (`close_px`), if any.
@@ -170,6 +172,7 @@ impl PtzForeground {
             frames: 0,
             small: BgrImage::new(0, 0),
             mask: Mat::default(),
+            fg: Mat::default(),
             clean: Mat::default(),
             kernel,
             close_kernel,
@@ -232,13 +235,12 @@ impl PtzForeground {
         BackgroundSubtractorTrait::apply(&mut self.mog, &small, &mut self.mask, self.params.learning_rate)?;
         self.still_frames += 1;
         // MOG2 marks shadows 127 and foreground 255: keep only the foreground.
-        let mut fg = Mat::default();
-        imgproc::threshold(&self.mask, &mut fg, 200.0, 255.0, imgproc::THRESH_BINARY)?;
+        imgproc::threshold(&self.mask, &mut self.fg, 200.0, 255.0, imgproc::THRESH_BINARY)?;
         let border = imgproc::morphology_default_border_value()?;
-        imgproc::morphology_ex(&fg, &mut self.clean, imgproc::MORPH_OPEN, &self.kernel, Point::new(-1, -1), 1, BORDER_CONSTANT, border)?;
+        imgproc::morphology_ex(&self.fg, &mut self.clean, imgproc::MORPH_OPEN, &self.kernel, Point::new(-1, -1), 1, BORDER_CONSTANT, border)?;
         if let Some(k) = &self.close_kernel {
-            imgproc::morphology_ex(&self.clean, &mut fg, imgproc::MORPH_CLOSE, k, Point::new(-1, -1), 1, BORDER_CONSTANT, border)?;
-            std::mem::swap(&mut fg, &mut self.clean);
+            imgproc::morphology_ex(&self.clean, &mut self.fg, imgproc::MORPH_CLOSE, k, Point::new(-1, -1), 1, BORDER_CONSTANT, border)?;
+            std::mem::swap(&mut self.fg, &mut self.clean);
         }
         if self.still_frames <= self.params.warmup_frames {
             return Ok(ForegroundResult::WarmingUp { remaining: self.params.warmup_frames + 1 - self.still_frames });
