@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example hybrid_diag -- SECONDS SEED [MODELS_DIR] [KEY=VALUE…]`
 //! (`loop.NAME=VALUE` PTZ-loop settings, `tracker.share_blobs` / `tracker.box_model` /
-//! `tracker.split_off` / `tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX` / `tracker.split_speed_ratio=R` / `tracker.split_speed_up_ratio=R` /
+//! `tracker.split_off` / `tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX` / `tracker.split_speed_ratio=R` / `tracker.split_speed_up_ratio=R` / `tracker.max_misses=N` /
 //! `abl.colour` omni switches, anything else a scenario key; `KNN=FILE` in the environment for a
 //! kNN model trained for another background model).
 
@@ -98,6 +98,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "tracker.split_on_reversal" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::SPLIT,
             "tracker.split_off" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::OFF,
             "abl.colour" => omni.abl.colour = true,
+            other if other.starts_with("tracker.max_misses=") => {
+                omni.tracker.max_misses = other.strip_prefix("tracker.max_misses=").unwrap_or_default().parse()?;
+            }
             other if other.starts_with("tracker.split_speed_up_ratio=") => {
                 let v = other.strip_prefix("tracker.split_speed_up_ratio=").unwrap_or_default();
                 omni.tracker.split_on_reversal.speed_up_ratio = v.parse()?;
