@@ -147,8 +147,11 @@ fn cv_min_rect_area(pixels: &[(usize, usize)]) -> f64 {
     r.size.width as f64 * r.size.height as f64
 }
 
+/// A component's key (area and bbox corner) and its pixels.
+type Component = ((i32, i32, i32), Vec<(usize, usize)>);
+
 /// Pixels of each component by OpenCV labels, keyed by their (area, bbox).
-fn cv_component_pixels(m: &GrayImage) -> Vec<((i32, i32, i32), Vec<(usize, usize)>)> {
+fn cv_component_pixels(m: &GrayImage) -> Vec<Component> {
     let (mut labels, mut stats, mut cents) = (Mat::default(), Mat::default(), Mat::default());
     let n = imgproc::connected_components_with_stats(&to_mat(m), &mut labels, &mut stats, &mut cents, 8, cvcore::CV_32S).unwrap();
     let mut px: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n as usize];

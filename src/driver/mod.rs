@@ -90,8 +90,8 @@ impl PtzLimits {
             ("zoom", pose.zoom, self.zoom_min, self.zoom_max),
         ];
         for (field, value, min, max) in fields {
-            // `!(a <= b)` is also true for NaN, which must be rejected too.
-            if !value.is_finite() || !(min <= value && value <= max) {
+            // `contains` is false for NaN bounds too, which must be rejected as well.
+            if !value.is_finite() || !(min..=max).contains(&value) {
                 return Err(DriverError::OutOfRange { op, field, value, min, max });
             }
         }

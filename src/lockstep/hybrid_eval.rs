@@ -427,23 +427,32 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &D
 }
 
 /// What the PTZ saw per classify job, kept until the track → object match is known.
+/// One still frame as the diagnosis keeps it: the track's predicted PTZ pixel and the objects in
+/// view (id, wholly inside the frame, true box).
+type StillView = (Option<crate::geom::Point2>, Vec<(u64, bool, Rect)>);
+/// One classified blob: its H/W and its best true match (id, IoU, H/W).
+type BlobMatch = (f64, Option<(u64, f64, f64)>);
+/// One still frame: every object's true centre projected into the PTZ frame (id, pixel).
+type Centres = Vec<(u64, (f64, f64))>;
+/// One vote: the best-matching object (IoU ≥ 0.3) of the voting blob, and the object the
+/// track's omni box overlapped most then.
+type VoteMatch = (Option<u64>, Option<u64>);
+
 #[derive(Default)]
 struct Diagnoser {
     schedule: BTreeMap<u64, Vec<String>>,
     /// Per track: (job frames, still frames).
     frames: BTreeMap<u64, (u32, u32)>,
-    /// Per track, per still frame: the track's predicted PTZ pixel and the objects in view (id,
-    /// wholly inside the frame, true box).
-    views: BTreeMap<u64, Vec<(Option<crate::geom::Point2>, Vec<(u64, bool, Rect)>)>>,
-    /// Per track, per still frame: every object's true centre projected into the PTZ frame.
-    centres: BTreeMap<u64, Vec<Vec<(u64, (f64, f64))>>>,
-    /// Per track, per vote: the best-matching object (IoU ≥ 0.3) of the voting blob, and the
-    /// object the track's omni box overlapped most then.
-    votes: BTreeMap<u64, Vec<(Option<u64>, Option<u64>)>>,
+    /// Per track, per still frame.
+    views: BTreeMap<u64, Vec<StillView>>,
+    /// Per track, per still frame.
+    centres: BTreeMap<u64, Vec<Centres>>,
+    /// Per track, per vote.
+    votes: BTreeMap<u64, Vec<VoteMatch>>,
     /// Per track: the zoom of the job's first still frame.
     zooms: BTreeMap<u64, f64>,
-    /// Per track, per classified frame: the blob's H/W and its best true match (id, IoU, H/W).
-    blobs: BTreeMap<u64, Vec<(f64, Option<(u64, f64, f64)>)>>,
+    /// Per track, per classified frame.
+    blobs: BTreeMap<u64, Vec<BlobMatch>>,
 }
 
 impl Diagnoser {
@@ -466,7 +475,7 @@ impl Diagnoser {
                 }
             }
         }
-        let px_of = |v: &Vec<(u64, (f64, f64))>| v.iter().find(|(id, _)| *id == object).map(|c| c.1);
+        let px_of = |v: &Centres| v.iter().find(|(id, _)| *id == object).map(|c| c.1);
         let cs = self.centres.get(&track);
         d.first_still_px = cs.and_then(|c| c.first()).and_then(px_of);
         d.last_still_px = cs.and_then(|c| c.last()).and_then(px_of);

@@ -54,8 +54,8 @@ impl ZoomLaw {
 
     /// The zoom for an omni bbox area in px².
     pub fn zoom(&self, area_px2: f64) -> f64 {
-        if !(area_px2 >= self.a_t_px2) {
-            return self.max_zoom; // also NaN: an unknown size is treated as far away
+        if area_px2.is_nan() || area_px2 < self.a_t_px2 {
+            return self.max_zoom; // an unknown size is treated as far away
         }
         (self.max_zoom * (1.0 - (area_px2 - self.a_t_px2) / (self.a_1_px2 - self.a_t_px2))).max(1.0)
     }

@@ -644,6 +644,9 @@ impl Scheduler {
             self.classify_queue.remove(pos);
             ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id, t_s, reason: "track lost before the PTZ was free" });
         }
+        // The follow arm keeps its `if`: `await_successor` changes the schedule, which a match
+        // guard should not.
+        #[allow(clippy::collapsible_match)]
         match self.job {
             Job::Classify { track_id: cur, .. } if cur == track_id => {
                 ev.push(ScheduleEvent::Finished { kind: JobKind::Classify, track_id, t_s, reason: "track lost" });

@@ -271,6 +271,7 @@ mod tests {
 
     /// Best (admissible count, total admissible cost) over every injection of the smaller side.
     fn brute(c: &[f64], rows: usize, cols: usize, gate: f64) -> (usize, f64) {
+        #[allow(clippy::too_many_arguments)]
         fn rec(
             c: &[f64],
             rows: usize,
