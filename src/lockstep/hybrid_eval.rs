@@ -426,7 +426,6 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &D
     )
 }
 
-/// What the PTZ saw per classify job, kept until the track → object match is known.
 /// One still frame as the diagnosis keeps it: the track's predicted PTZ pixel and the objects in
 /// view (id, wholly inside the frame, true box).
 type StillView = (Option<crate::geom::Point2>, Vec<(u64, bool, Rect)>);
@@ -438,6 +437,7 @@ type Centres = Vec<(u64, (f64, f64))>;
 /// track's omni box overlapped most then.
 type VoteMatch = (Option<u64>, Option<u64>);
 
+/// What the PTZ saw per classify job, kept until the track → object match is known.
 #[derive(Default)]
 struct Diagnoser {
     schedule: BTreeMap<u64, Vec<String>>,
