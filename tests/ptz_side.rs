@@ -224,7 +224,9 @@ mod hybrid {
     use hybridcam::class::ObjectClass;
     use hybridcam::classify::knn::KnnModel;
     use hybridcam::classify::svm::{PtzClassifier, PtzRoute};
-    use hybridcam::lockstep::hybrid_eval::{evaluate_hybrid, lead_by_name, HybridEvalParams};
+    use hybridcam::lockstep::hybrid_eval::{evaluate_hybrid_with, lead_by_name, HybridEvalParams};
+    use hybridcam::ptz::pipeline::PtzEvent;
+    use std::collections::BTreeMap;
     use hybridcam::lockstep::omni_eval::OmniEvalParams;
     use hybridcam::mapping::lut::Lut;
     use hybridcam::ptz::foreground::ForegroundParams;
@@ -245,7 +247,19 @@ mod hybrid {
             foreground: ForegroundParams { min_area_px: 60.0, downscale: 2, ..Default::default() },
             ..Default::default()
         };
-        let r = evaluate_hybrid(sc, &knn, None, &lut, &models, &params, |_, _| {}).unwrap();
+        // What the loop published per track: the hybrid answer, and the tally with it.
+        let mut published: BTreeMap<u64, (Option<ObjectClass>, u32)> = BTreeMap::new();
+        let r = evaluate_hybrid_with(sc, &knn, None, &lut, &models, &params, |_, _| {}, |_, _, out| {
+            for e in &out.events {
+                match e {
+                    PtzEvent::PtzClassified { track_id, hybrid: Some(h), votes, .. } => drop(published.insert(*track_id, (Some(*h), votes.frames))),
+                    PtzEvent::HybridDecided { track_id, hybrid, votes, .. } => drop(published.insert(*track_id, (*hybrid, votes.frames))),
+                    _ => {}
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
         let total = r.omni.classification.total;
         assert!(total >= 3, "{total} crossing objects");
         assert_eq!((r.ptz_only.classification.total, r.hybrid.classification.total), (total, total));
@@ -259,6 +273,17 @@ mod hybrid {
             .filter(|o| o.hybrid.is_some() && o.omni.map(PtzRoute::for_class) != Some(PtzRoute::for_class(o.class)))
             .count() as u64;
         assert_eq!(r.hybrid.wrong_svm, misrouted);
+        // The scored answer is the published one, on the published tally (follow frames of a
+        // decided walker add no votes).
+        let mut checked = 0;
+        for o in r.per_object.iter().filter(|o| o.ptz_frames > 0) {
+            if let Some(&(hybrid, frames)) = o.track.and_then(|t| published.get(&t)) {
+                assert_eq!(o.hybrid, hybrid, "{o:?}");
+                assert_eq!(frames, o.ptz_frames, "{o:?}");
+                checked += 1;
+            }
+        }
+        assert!(checked >= 1, "no published answer: {published:?}");
         for o in &r.per_object {
             assert!(o.hybrid.is_none() || (o.omni.is_some() && o.ptz_frames > 0), "{o:?}");
             assert_eq!(o.ptz_only.is_some(), o.ptz_frames > 0, "{o:?}");

@@ -21,7 +21,7 @@
 //!   nothing. `objects_counted` = distinct objects with at least one counted track, so
 //!   `counted − objects_counted` tracks counted an object twice (fragmented tracks).
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 
 use serde::{Deserialize, Serialize};
 
@@ -147,6 +147,10 @@ pub struct OmniScore {
     pub counting: CountingScore,
     /// Every object that was observed or listed, by id.
     pub objects: Vec<ObjectResult>,
+    /// Each track's best partner: the object it was matched to in most frames (ties to the
+    /// lower id). Not the inverse of `objects[..].track`: two objects can share a best track.
+    #[serde(default)]
+    pub track_objects: BTreeMap<u64, u64>,
 }
 
 /// Streaming scorer: feed frames in time order with [`OmniScorer::add_frame`], then
@@ -284,6 +288,7 @@ impl OmniScorer {
             classification: confusion.report(),
             counting,
             objects,
+            track_objects: object_of.iter().map(|(&h, &(_, g))| (h, g)).collect(),
         }
     }
 }
@@ -365,6 +370,17 @@ mod tests {
         let c = s.counting;
         assert_eq!((c.truth, c.counted, c.objects_counted, c.classified_tracks, c.spurious_tracks), (3, 3, 2, 4, 1));
         assert!((c.accuracy - 1.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_track_belongs_to_the_object_it_was_on_longest_when_two_objects_share_it() {
+        // Track 20 is on walker 1 for two frames, then on walker 2 for four: it is the best
+        // track of both, and its own object is walker 2, not the lower id.
+        let objects = [1, 2].map(|id| GtObjectInfo { id, class: Pedestrian, crossed_region: true });
+        let frames: Vec<OmniFrame> = (1..=6).map(|f| OmniFrame { frame: f, gt: vec![obs(1, 1.0), obs(2, 1.0)], tracks: vec![trk(20, if f <= 2 { 1 } else { 2 }, None)] }).collect();
+        let s = score_omni(OmniScoreConfig::default(), &objects, &frames).unwrap();
+        assert_eq!(s.objects.iter().map(|o| o.track).collect::<Vec<_>>(), vec![Some(20), Some(20)]);
+        assert_eq!(s.track_objects, BTreeMap::from([(20, 2)]));
     }
 
     #[test]

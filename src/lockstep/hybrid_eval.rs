@@ -11,9 +11,10 @@
 //!   from the true class's route. Objects the PTZ never classified are unclassified.
 //!
 //! **Follow** (only with a target class): every PTZ frame while the job is `Follow` counts; the
-//! followed track's object is the one omni scoring matched to it or, for a track omni scoring gave
-//! to no object (a later fragment of an object's track), the object its omni box overlapped in
-//! most of its following frames; tracks on no object count as misses. A follow handed over to a
+//! followed track's object is the one omni scoring matched it to in most frames (two objects can
+//! have the same best track: the walker it was on for most of its life is its object, not the
+//! one with the lower id) or, for a track omni scoring matched to no object, the object its omni
+//! box overlapped in most of its following frames; tracks on no object count as misses. A follow handed over to a
 //! new track after its track was lost is scored against the object of the track it began on, so
 //! a handover to the wrong object counts as off target. A frame is *on target* when
 //! that object's true PTZ box centre lies in the middle half of the frame (both axes); the *fill*
@@ -22,7 +23,7 @@
 //! target (acquisition), and the frames where the track was on another object (an omni identity
 //! switch: the camera follows the track, the score its object).
 
-use super::omni_eval::{evaluate_omni_with, ObjectOutcome, OmniEvalParams, OmniEvalReport};
+use super::omni_eval::{evaluate_omni_with, OmniEvalParams, OmniEvalReport};
 use super::LockstepError;
 use crate::class::ObjectClass;
 use crate::classify::knn::KnnModel;
@@ -362,13 +363,14 @@ pub fn evaluate_hybrid_with(
         }
         Ok(())
     })?;
-    let votes = ptz.votes();
-    let (per_object, ptz_only, hybrid, system) = score_routes(&omni_report, votes, &diag);
+    // The answers as published (a tally frozen at its hybrid answer), not the frames after.
+    let votes: BTreeMap<u64, PtzVotes> = ptz.votes().keys().filter_map(|&t| ptz.answer_votes(t).map(|v| (t, *v))).collect();
+    let (per_object, ptz_only, hybrid, system) = score_routes(&omni_report, &votes, &diag);
     let scored: std::collections::BTreeSet<u64> = per_object.iter().filter_map(|o| o.track).collect();
     let other_tracks = diag.schedule.iter().filter(|(t, _)| !scored.contains(t)).map(|(t, e)| (*t, e.clone())).collect();
     let (follow, follow_trace) = match params.target_class {
         Some(_) => {
-            let (r, t) = score_follow(&omni_report.per_object, &follow_frames, pw, ph);
+            let (r, t) = score_follow(&omni_report.track_objects, &follow_frames, pw, ph);
             (Some(r), t)
         }
         None => (None, Vec::new()),
@@ -562,13 +564,8 @@ impl Diagnoser {
 /// The object each followed track followed: the one omni scoring matched to it or, for a track
 /// omni scoring gave to no object (a second fragment of an object's track), the object its omni
 /// box overlapped in most of its following frames. Tracks on no object stay unmatched (misses).
-fn follow_targets(objects: &[ObjectOutcome], frames: &[FollowFrame]) -> BTreeMap<u64, u64> {
-    let mut object_of: BTreeMap<u64, u64> = BTreeMap::new();
-    for o in objects {
-        if let Some(t) = o.track {
-            object_of.entry(t).or_insert(o.id);
-        }
-    }
+fn follow_targets(track_objects: &BTreeMap<u64, u64>, frames: &[FollowFrame]) -> BTreeMap<u64, u64> {
+    let mut object_of = track_objects.clone();
     let mut overlap: BTreeMap<u64, BTreeMap<u64, u64>> = BTreeMap::new();
     for f in frames.iter().filter(|f| !object_of.contains_key(&f.track)) {
         if let Some(o) = f.omni_match {
@@ -589,8 +586,8 @@ fn in_middle_half(b: &Rect, w: f64, h: f64) -> bool {
     (c.x - w / 2.0).abs() <= w / 4.0 && (c.y - h / 2.0).abs() <= h / 4.0
 }
 
-fn score_follow(objects: &[ObjectOutcome], frames: &[FollowFrame], w: f64, h: f64) -> (FollowReport, Vec<FollowTraceRow>) {
-    let object_of = follow_targets(objects, frames);
+fn score_follow(track_objects: &BTreeMap<u64, u64>, frames: &[FollowFrame], w: f64, h: f64) -> (FollowReport, Vec<FollowTraceRow>) {
+    let object_of = follow_targets(track_objects, frames);
     let (mut on, mut visible, mut unmatched, mut fill) = (0u64, 0u64, 0u64, 0.0);
     let (mut acquiring, mut acquisition, mut switched, mut on_current) = (true, 0u64, 0u64, 0u64);
     let (mut offset, mut centred) = (0.0, 0u64);
@@ -688,7 +685,7 @@ mod tests {
     #[test]
     fn follow_score_counts_acquisition_switches_and_fragments() {
         // 200x200 frame: middle half is x, y in [50, 150].
-        let objects = [ObjectOutcome { id: 1, class: ObjectClass::Pedestrian, crossed_region: true, track: Some(10), predicted: Some(ObjectClass::Pedestrian) }];
+        let objects = BTreeMap::from([(10, 1)]);
         let frames = [
             // Track 10 on object 1: two frames of acquisition (off-centre, then out of view) ...
             frame(0.0, 10, Some(1), &[(1, 190.0)]),
@@ -725,8 +722,8 @@ mod tests {
 
     #[test]
     fn a_handed_over_follow_is_scored_against_the_object_it_began_on() {
-        // Omni scoring gave track 10 to object 1 and its successor 13 to object 2.
-        let objects = [1, 2].map(|id| ObjectOutcome { id, class: ObjectClass::Pedestrian, crossed_region: true, track: Some(if id == 1 { 10 } else { 13 }), predicted: Some(ObjectClass::Pedestrian) });
+        // Omni scoring matched track 10 to object 1 and its successor 13 to object 2.
+        let objects = BTreeMap::from([(10, 1), (13, 2)]);
         let successor = |t_s, omni, boxes: &[(u64, f64)]| FollowFrame { origin: 10, ..frame(t_s, 13, Some(omni), boxes) };
         let frames = [
             frame(0.0, 10, Some(1), &[(1, 100.0)]),

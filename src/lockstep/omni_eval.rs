@@ -62,6 +62,9 @@ pub struct OmniEvalReport {
     pub omni_ms_per_frame: f64,
     /// Per ground-truth object: id, true class, predicted class, track.
     pub per_object: Vec<ObjectOutcome>,
+    /// Per track, the object it was matched to in most frames (`OmniScore::track_objects`).
+    #[serde(skip)]
+    pub track_objects: BTreeMap<u64, u64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -194,5 +197,6 @@ pub fn evaluate_omni_with(
         spurious_tracks: score.counting.spurious_tracks,
         omni_ms_per_frame: busy.as_secs_f64() * 1e3 / frames as f64,
         per_object,
+        track_objects: score.track_objects,
     })
 }

@@ -43,7 +43,9 @@
 //! Votes: every classified frame records the PTZ-only answer (SVM picked by the H/W decider) and
 //! the answers of *both* SVMs, so the hybrid answer (SVM picked by the omni class) can be decided
 //! when the omni class becomes known — usually after the PTZ has seen the object, since the omni
-//! class is final only when the track leaves the region.
+//! class is final only when the track leaves the region. Once that answer is published
+//! ([`PtzEvent::PtzClassified`] with an omni class, or [`PtzEvent::HybridDecided`]) its tally
+//! is kept as published ([`PtzPipeline::answer_votes`]): the evaluation scores what was said.
 //!
 //! Driver errors never stop the loop: they are recorded in the state and as events, and the
 //! command is retried on a later frame.
@@ -400,8 +402,9 @@ pub enum PtzEvent {
     /// A classify job ended with at least one classified frame. `hybrid` is set when the omni
     /// class was already known (else see [`PtzEvent::HybridDecided`]).
     PtzClassified { track_id: u64, t_s: f64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass>, votes: PtzVotes },
-    /// The omni class of a PTZ-classified object became known: the hybrid answer.
-    HybridDecided { track_id: u64, t_s: f64, omni: ObjectClass, hybrid: Option<ObjectClass> },
+    /// The omni class of a PTZ-classified object became known: the hybrid answer, and the tally
+    /// it was decided on.
+    HybridDecided { track_id: u64, t_s: f64, omni: ObjectClass, hybrid: Option<ObjectClass>, votes: PtzVotes },
     DriverFailed { t_s: f64, error: String },
 }
 
@@ -484,6 +487,8 @@ pub struct PtzPipeline<'m> {
     frame: u64,
     omni_class: BTreeMap<u64, ObjectClass>,
     decided: BTreeMap<u64, bool>,
+    /// The tally each published hybrid answer was decided on.
+    published: BTreeMap<u64, PtzVotes>,
     skipped: Vec<(u64, &'static str)>,
     last_error: Option<String>,
     out: PtzOutput,
@@ -535,6 +540,7 @@ impl<'m> PtzPipeline<'m> {
             frame: 0,
             omni_class: BTreeMap::new(),
             decided: BTreeMap::new(),
+            published: BTreeMap::new(),
             skipped: Vec::new(),
             last_error: None,
             out: PtzOutput::default(),
@@ -545,9 +551,15 @@ impl<'m> PtzPipeline<'m> {
     pub fn scheduler(&self) -> &Scheduler {
         &self.sched
     }
-    /// Votes of every object the PTZ classified so far.
+    /// Votes of every object the PTZ classified so far (what the scheduler counts).
     pub fn votes(&self) -> &BTreeMap<u64, PtzVotes> {
         &self.votes
+    }
+    /// The tally behind a track's answer: the one its hybrid answer was published with, once it
+    /// was (frames classified later still count for the scheduler, not for the answer), else
+    /// the tally so far.
+    pub fn answer_votes(&self, track_id: u64) -> Option<&PtzVotes> {
+        self.published.get(&track_id).or_else(|| self.votes.get(&track_id))
     }
     /// Every foreground blob of the last still frame past warm-up, largest first.
     pub fn blobs(&self) -> &[crate::ptz::foreground::PtzBlob] {
@@ -701,9 +713,10 @@ impl<'m> PtzPipeline<'m> {
         for e in &omni.events {
             if let OmniEvent::Classified { track_id, class: Some(c), .. } = *e {
                 self.omni_class.insert(track_id, c);
-                if let (Some(v), false) = (self.votes.get(&track_id), self.decided.get(&track_id).copied().unwrap_or(false)) {
+                if let (Some(&v), false) = (self.votes.get(&track_id), self.decided.get(&track_id).copied().unwrap_or(false)) {
                     self.decided.insert(track_id, true);
-                    self.out.events.push(PtzEvent::HybridDecided { track_id, t_s, omni: c, hybrid: v.hybrid_class(c) });
+                    self.published.insert(track_id, v);
+                    self.out.events.push(PtzEvent::HybridDecided { track_id, t_s, omni: c, hybrid: v.hybrid_class(c), votes: v });
                 }
             }
         }
@@ -728,6 +741,7 @@ impl<'m> PtzPipeline<'m> {
             keep_newest(&mut self.votes, cap);
             keep_newest(&mut self.omni_class, cap);
             keep_newest(&mut self.decided, cap);
+            keep_newest(&mut self.published, cap);
         }
         if self.cfg.follow_velocity_window > 0 {
             self.motion.observe(omni);
@@ -792,6 +806,9 @@ impl<'m> PtzPipeline<'m> {
         let omni = self.omni_class.get(&track_id).copied();
         let hybrid = omni.and_then(|c| v.hybrid_class(c));
         self.decided.insert(track_id, omni.is_some());
+        if omni.is_some() {
+            self.published.insert(track_id, v);
+        }
         self.out.events.push(PtzEvent::PtzClassified { track_id, t_s, ptz_only: v.ptz_only_class(), hybrid, votes: v });
     }
 
@@ -869,6 +886,7 @@ impl<'m> PtzPipeline<'m> {
         let omni = self.omni_class.get(&track_id).copied();
         let hybrid_route = omni.map(PtzRoute::for_class);
         let hybrid = hybrid_route.map(|r| if r == PtzRoute::CarVan { cvan } else { pm });
+        let answer = crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid };
         self.out.votes_cast.push((track_id, bbox));
         let v = self.votes.entry(track_id).or_default();
         v.frames += 1;
@@ -876,7 +894,6 @@ impl<'m> PtzPipeline<'m> {
         v.ped_moto_svm[pm.index()] += 1;
         v.car_van_svm[cvan.index()] += 1;
         v.decider_car_van += (route == PtzRoute::CarVan) as u32;
-        let answer = crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid };
         Ok(Some(answer))
     }
 
