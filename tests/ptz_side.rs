@@ -225,15 +225,16 @@ mod hybrid {
     use hybridcam::classify::knn::KnnModel;
     use hybridcam::classify::svm::{PtzClassifier, PtzRoute};
     use hybridcam::lockstep::hybrid_eval::{evaluate_hybrid_with, lead_by_name, HybridEvalParams};
-    use hybridcam::ptz::pipeline::PtzEvent;
-    use std::collections::BTreeMap;
     use hybridcam::lockstep::omni_eval::OmniEvalParams;
     use hybridcam::mapping::lut::Lut;
     use hybridcam::ptz::foreground::ForegroundParams;
+    use hybridcam::ptz::pipeline::PtzEvent;
+    use std::collections::BTreeMap;
     use std::path::Path;
 
     /// A short run on a quarter-size PTZ: omni, PTZ-only and hybrid are scored on the same
-    /// objects, the hybrid route follows the omni class, and following yields frames.
+    /// objects, the hybrid route follows the omni class, the answers scored are those the loop
+    /// published, and following yields frames.
     #[test]
     fn hybrid_eval_scores_the_same_objects_and_follows_pedestrians() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -252,8 +253,12 @@ mod hybrid {
         let r = evaluate_hybrid_with(sc, &knn, None, &lut, &models, &params, |_, _| {}, |_, _, out| {
             for e in &out.events {
                 match e {
-                    PtzEvent::PtzClassified { track_id, hybrid: Some(h), votes, .. } => drop(published.insert(*track_id, (Some(*h), votes.frames))),
-                    PtzEvent::HybridDecided { track_id, hybrid, votes, .. } => drop(published.insert(*track_id, (*hybrid, votes.frames))),
+                    PtzEvent::PtzClassified { track_id, hybrid: Some(h), votes, .. } => {
+                        published.insert(*track_id, (Some(*h), votes.frames));
+                    }
+                    PtzEvent::HybridDecided { track_id, hybrid, votes, .. } => {
+                        published.insert(*track_id, (*hybrid, votes.frames));
+                    }
                     _ => {}
                 }
             }
@@ -273,8 +278,8 @@ mod hybrid {
             .filter(|o| o.hybrid.is_some() && o.omni.map(PtzRoute::for_class) != Some(PtzRoute::for_class(o.class)))
             .count() as u64;
         assert_eq!(r.hybrid.wrong_svm, misrouted);
-        // The scored answer is the published one, on the published tally (follow frames of a
-        // decided walker add no votes).
+        // The scored answer is the published one, on the published tally: frames the PTZ
+        // classifies after publication (a followed walker's) do not count.
         let mut checked = 0;
         for o in r.per_object.iter().filter(|o| o.ptz_frames > 0) {
             if let Some(&(hybrid, frames)) = o.track.and_then(|t| published.get(&t)) {

@@ -14,8 +14,8 @@
 //! followed track's object is the one omni scoring matched it to in most frames (two objects can
 //! have the same best track: the walker it was on for most of its life is its object, not the
 //! one with the lower id) or, for a track omni scoring matched to no object, the object its omni
-//! box overlapped in most of its following frames; tracks on no object count as misses. A follow handed over to a
-//! new track after its track was lost is scored against the object of the track it began on, so
+//! box overlapped in most of its following frames; tracks on no object count as misses. A follow
+//! handed over to a new track after its track was lost is scored against the object of the track it began on, so
 //! a handover to the wrong object counts as off target. A frame is *on target* when
 //! that object's true PTZ box centre lies in the middle half of the frame (both axes); the *fill*
 //! is its box height over the frame height, averaged over the frames where it is visible.
@@ -561,9 +561,9 @@ impl Diagnoser {
     }
 }
 
-/// The object each followed track followed: the one omni scoring matched to it or, for a track
-/// omni scoring gave to no object (a second fragment of an object's track), the object its omni
-/// box overlapped in most of its following frames. Tracks on no object stay unmatched (misses).
+/// The object each followed track followed: the one omni scoring matched the track to in most
+/// frames or, for a track omni scoring matched to no object, the object its omni box overlapped
+/// in most of its following frames. Tracks on no object stay unmatched (misses).
 fn follow_targets(track_objects: &BTreeMap<u64, u64>, frames: &[FollowFrame]) -> BTreeMap<u64, u64> {
     let mut object_of = track_objects.clone();
     let mut overlap: BTreeMap<u64, BTreeMap<u64, u64>> = BTreeMap::new();

@@ -886,7 +886,6 @@ impl<'m> PtzPipeline<'m> {
         let omni = self.omni_class.get(&track_id).copied();
         let hybrid_route = omni.map(PtzRoute::for_class);
         let hybrid = hybrid_route.map(|r| if r == PtzRoute::CarVan { cvan } else { pm });
-        let answer = crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid };
         self.out.votes_cast.push((track_id, bbox));
         let v = self.votes.entry(track_id).or_default();
         v.frames += 1;
@@ -894,6 +893,7 @@ impl<'m> PtzPipeline<'m> {
         v.ped_moto_svm[pm.index()] += 1;
         v.car_van_svm[cvan.index()] += 1;
         v.decider_car_van += (route == PtzRoute::CarVan) as u32;
+        let answer = crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid };
         Ok(Some(answer))
     }
 
