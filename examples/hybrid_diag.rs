@@ -4,7 +4,8 @@
 //!
 //! `cargo run --release --example hybrid_diag -- SECONDS SEED [MODELS_DIR] [KEY=VALUE…]`
 //! (`loop.NAME=VALUE` PTZ-loop settings, `tracker.share_blobs` / `tracker.box_model` /
-//! `tracker.split_off` / `tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX` / `tracker.split_speed_ratio=R` / `tracker.split_speed_up_ratio=R` / `tracker.max_misses=N` /
+//! `tracker.split_off` / `tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX` / `tracker.merge_off` /
+//! `tracker.merge=ONSET,GAP,SIZE,SPEED` / `tracker.merge_frames=N` / `tracker.split_speed_ratio=R` / `tracker.split_speed_up_ratio=R` / `tracker.max_misses=N` /
 //! `abl.colour` omni switches, anything else a scenario key; `KNN=FILE` in the environment for a
 //! kNN model trained for another background model).
 
@@ -98,6 +99,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "tracker.split_on_reversal" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::SPLIT,
             "tracker.split_off" => omni.tracker.split_on_reversal = hybridcam::track::heading::HeadingCheck::OFF,
             "abl.colour" => omni.abl.colour = true,
+            "tracker.merge_off" => omni.tracker.split_on_merge_exit = hybridcam::track::merge_exit::MergeCheck::OFF,
+            other if other.starts_with("tracker.merge=") => {
+                // ONSET,GAP,SIZE,SPEED
+                let f: Vec<&str> = other.strip_prefix("tracker.merge=").unwrap_or_default().split(',').collect();
+                let [o, g, z, v] = f[..] else { return Err("tracker.merge=ONSET,GAP,SIZE,SPEED".into()) };
+                omni.tracker.split_on_merge_exit = hybridcam::track::merge_exit::MergeCheck { onset_area_ratio: o.parse()?, gap_frames: g.parse()?, size_ratio: z.parse()?, speed_ratio: v.parse()?, ..hybridcam::track::merge_exit::MergeCheck::SPLIT };
+            }
+            other if other.starts_with("tracker.merge_frames=") => {
+                omni.tracker.split_on_merge_exit.max_merge_frames = other.strip_prefix("tracker.merge_frames=").unwrap_or_default().parse()?;
+            }
             other if other.starts_with("tracker.max_misses=") => {
                 omni.tracker.max_misses = other.strip_prefix("tracker.max_misses=").unwrap_or_default().parse()?;
             }

@@ -153,9 +153,10 @@ pub enum OmniEvent {
     Classified { track_id: u64, frame: u64, class: Option<ObjectClass>, votes: [u32; 4] },
     /// A confirmed track ended; `class` is its decided omni class if it had one.
     Lost { track_id: u64, frame: u64, class: Option<ObjectClass> },
-    /// The tracker split `track_id` because its heading turned round (it had switched to another
-    /// object; `TrackerConfig::split_on_reversal`); `successor` is the new track on the object it
-    /// ended on. Comes before the split track's `Lost`.
+    /// The tracker split `track_id` because its heading turned round or, after its class was
+    /// decided, it came out of a merge on an object of another size (it had switched to another
+    /// object; `TrackerConfig::split_on_reversal`, `split_on_merge_exit`); `successor` is the
+    /// new track on the object it ended on. Comes before the split track's `Lost`.
     Split { track_id: u64, frame: u64, successor: Option<u64> },
 }
 
@@ -221,6 +222,8 @@ pub struct OmniPipeline<'m> {
     detections: Vec<Detection>,
     update: TrackerUpdate,
     votes: Vec<VoteSlot>,
+    /// Tracks whose class was decided this frame (their merges are watched from the next).
+    decided: Vec<u64>,
     out: OmniFrame,
     size: Option<(usize, usize)>,
     frames: u64,
@@ -244,6 +247,7 @@ impl<'m> OmniPipeline<'m> {
             detections: Vec::new(),
             update: TrackerUpdate::default(),
             votes: Vec::new(),
+            decided: Vec::new(),
             out: OmniFrame::default(),
             size: None,
             frames: 0,
@@ -428,7 +432,8 @@ impl<'m> OmniPipeline<'m> {
                     }),
                     Some(t) => {
                         if let Some((class, votes)) = decision(t) {
-                            self.out.events.push(OmniEvent::Classified { track_id: r.id, frame, class, votes })
+                            self.out.events.push(OmniEvent::Classified { track_id: r.id, frame, class, votes });
+                            self.decided.push(r.id);
                         }
                     }
                     None => {}
@@ -444,6 +449,11 @@ impl<'m> OmniPipeline<'m> {
         }
         for s in &self.update.split {
             self.out.events.push(OmniEvent::Split { track_id: s.lost, frame, successor: s.successor });
+        }
+        // A track whose class is decided has left the region: from here on, a merge it comes out
+        // of on another object ends it (`TrackerConfig::split_on_merge_exit`).
+        for id in self.decided.drain(..) {
+            self.tracker.watch_merges(id);
         }
         // Confirmed tracks the tracker dropped this frame: decide if inside, then report the loss.
         for &id in &self.update.lost {

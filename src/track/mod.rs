@@ -4,6 +4,7 @@ pub mod assign;
 pub mod boxmodel;
 pub mod heading;
 pub mod kalman;
+pub mod merge_exit;
 pub mod tracker;
 
 pub use assign::{assign, AssignError, Assignment, Hungarian};

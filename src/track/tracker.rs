@@ -36,7 +36,9 @@
 //!    first) and deleted by its first miss; a confirmed track coasts on its prediction for up to
 //!    `max_misses` consecutive missed frames and is lost at the next miss;
 //! 8. a matched confirmed track whose heading turned round (`split_on_reversal`) had been
-//!    handed to an object coming the other way: it is lost, and its detection starts a new
+//!    handed to an object coming the other way, and a watched one ([`Tracker::watch_merges`])
+//!    that came out of a merge on an object of another size (`split_on_merge_exit`) had been
+//!    handed to the other object of the merge: either is lost, and its detection starts a new
 //!    track (step 6), reported as its successor in [`TrackerUpdate::split`].
 //!
 //! Ids are `u64` from 1 and never reused. Velocities are per frame (see [`super::kalman`]).
@@ -46,6 +48,7 @@ use serde::{Deserialize, Serialize};
 use super::assign::{Assignment, Hungarian};
 use super::boxmodel::{BoxModel, FitParams};
 use super::heading::{HeadingCheck, HeadingWindow};
+use super::merge_exit::{MergeCheck, MergeWatch};
 use super::kalman::{CvNoise, KalmanCv};
 use crate::geom::{Point2, Rect};
 use crate::omni::blobs::Blob;
@@ -129,6 +132,13 @@ pub struct TrackerConfig {
     /// 86.7 % and objects sent to the wrong PTZ SVM 14 → 2; on held-out seeds 205–208 omni
     /// 80.1 → 84.5 %.
     pub split_on_reversal: HeadingCheck,
+    /// Split a watched track ([`Tracker::watch_merges`]) that came out of a merge holding an
+    /// object of another size ([`super::merge_exit`]), the same way as `split_on_reversal`. On
+    /// (`MergeCheck::SPLIT`; `MergeCheck::OFF` turns it off); the omni pipeline watches the
+    /// tracks whose class is decided. Measured in the README: hybrid answers wrong on the three
+    /// dense sets 13 → 8 (of 530), system answers right unchanged (702), sparse traffic the same
+    /// but one system answer.
+    pub split_on_merge_exit: MergeCheck,
     /// Kalman noise.
     pub noise: CvNoise,
 }
@@ -151,6 +161,7 @@ impl Default for TrackerConfig {
             size_alpha: 0.5,
             max_size_disagreements: 5,
             split_on_reversal: HeadingCheck::SPLIT,
+            split_on_merge_exit: MergeCheck::SPLIT,
             noise: CvNoise::default(),
         }
     }
@@ -203,6 +214,9 @@ impl TrackerConfig {
         }
         if let Some((field, problem)) = self.split_on_reversal.problem() {
             return Err(bad("split_on_reversal", format!("{field} {problem}")));
+        }
+        if let Some((field, problem)) = self.split_on_merge_exit.problem() {
+            return Err(bad("split_on_merge_exit", format!("{field} {problem}")));
         }
         Ok(())
     }
@@ -259,14 +273,16 @@ pub struct TrackerUpdate {
     pub lost: Vec<u64>,
     /// Ids of tentative tracks deleted this frame (missed before confirmation).
     pub deleted: Vec<u64>,
-    /// Of `lost`, the tracks split because their heading turned round (`split_on_reversal`).
+    /// Of `lost`, the tracks split because their heading turned round (`split_on_reversal`) or
+    /// they came out of a merge on another object (`split_on_merge_exit`).
     pub split: Vec<TrackSplit>,
 }
 
-/// A track split at a turn (see [`TrackerConfig::split_on_reversal`]).
+/// A track split at a turn or a merge's exit (see [`TrackerConfig::split_on_reversal`] and
+/// [`TrackerConfig::split_on_merge_exit`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct TrackSplit {
-    /// The track that turned round (reported lost this frame).
+    /// The track that turned round or came out of the merge (reported lost this frame).
     pub lost: u64,
     /// The new track started from the detection it was matched to, if one was started (a birth
     /// inside another confirmed track is suppressed).
@@ -301,6 +317,8 @@ struct Track {
     /// The blob shared this frame.
     shared: Option<usize>,
     heading: HeadingWindow,
+    /// Armed by [`Tracker::watch_merges`] (`None`: the track is not checked).
+    merge: Option<MergeWatch>,
 }
 
 impl Track {
@@ -370,6 +388,17 @@ impl Tracker {
     /// Frames processed so far.
     pub fn frame(&self) -> u64 {
         self.frame
+    }
+
+    /// From now on, split `id` when it comes out of a merge on another object
+    /// (`split_on_merge_exit`); a no-op when the check is off or the track is gone.
+    pub fn watch_merges(&mut self, id: u64) {
+        if self.cfg.split_on_merge_exit.is_on() {
+            if let Some(t) = self.tracks.iter_mut().find(|t| t.id == id && t.merge.is_none()) {
+                let v = t.kf.velocity();
+                t.merge = Some(MergeWatch::remembering(t.bbox.area(), v.x.hypot(v.y)));
+            }
+        }
     }
 
     /// Number of live tracks (tentative included).
@@ -442,6 +471,7 @@ impl Tracker {
                         t.bbox = mbox;
                     }
                     t.hits = t.hits.saturating_add(1);
+                    let missed = t.misses;
                     t.misses = 0;
                     t.shared_frames = 0;
                     if t.state == TrackState::Tentative && t.hits >= cfg.confirm_hits {
@@ -450,7 +480,10 @@ impl Tracker {
                     if t.is_confirmed() || t.hits >= cfg.confirm_hits {
                         t.state = TrackState::Confirmed;
                     }
-                    if t.is_confirmed() && t.heading.observe(&cfg.split_on_reversal, t.kf.velocity()) {
+                    let v = t.kf.velocity();
+                    let turned = t.is_confirmed() && t.heading.observe(&cfg.split_on_reversal, v);
+                    let swapped = t.is_confirmed() && t.merge.as_mut().is_some_and(|w| w.observe(&cfg.split_on_merge_exit, mbox.area(), mcentroid, v.x.hypot(v.y), missed));
+                    if turned || swapped {
                         // The detection is free again: `spawn` starts the second object's track.
                         lost.push(t.id);
                         // The successor is known once `spawn` has run on the freed detection.
@@ -629,6 +662,7 @@ impl Tracker {
                 matched: Some(j),
                 shared: None,
                 heading: HeadingWindow::default(),
+                merge: None,
             });
         }
     }
@@ -770,6 +804,63 @@ mod tests {
         Detection { centroid: c, bbox: Rect::new(c.x - w / 2.0, c.y - h / 2.0, w, h), area: (w * h) as u32, payload: 0 }
     }
 
+    /// A 20x10 px car at 4 px/frame for 20 frames; then one blob twice as wide for 5 frames (a
+    /// van overtaking it); then only the van, 28x28 px, goes on where the track points. Returns
+    /// the frame (from 1) where the car's track was split, if it was.
+    fn overtaken(arm: bool) -> Option<u64> {
+        let mut tr = Tracker::new(TrackerConfig::default()).unwrap();
+        for f in 1..=60u64 {
+            let x = 100.0 + 4.0 * f as f64;
+            let d = match f {
+                ..=20 => boxed(Point2::new(x, 50.0), 20.0, 10.0),
+                21..=25 => boxed(Point2::new(x + 10.0, 50.0), 40.0, 30.0),
+                _ => boxed(Point2::new(x, 50.0), 28.0, 28.0),
+            };
+            let u = tr.update(&[d]);
+            if f == 10 && arm {
+                tr.watch_merges(1);
+            }
+            if u.split.iter().any(|s| s.lost == 1) {
+                return Some(f);
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn a_watched_track_that_comes_out_of_a_merge_on_a_larger_object_is_split() {
+        // The van's 784 px² against the car's 200: split once the 8 frames after the merge are in.
+        assert_eq!(overtaken(true), Some(34));
+        // Unwatched (its class not decided yet), the track goes on with the van.
+        assert_eq!(overtaken(false), None);
+    }
+
+    #[test]
+    fn a_track_armed_while_it_coasts_is_judged_against_the_object_it_held() {
+        // A 20x10 px car's track coasts for three frames (the car hidden) and is armed then;
+        // its next blob is a 40x30 px van, which later shows 28x28 px alone.
+        let mut tr = Tracker::new(TrackerConfig::default()).unwrap();
+        let mut split_at = None;
+        for f in 1..=60u64 {
+            let x = 100.0 + 4.0 * f as f64;
+            let d = match f {
+                ..=20 => vec![boxed(Point2::new(x, 50.0), 20.0, 10.0)],
+                21..=23 => vec![],
+                24..=29 => vec![boxed(Point2::new(x, 50.0), 40.0, 30.0)],
+                _ => vec![boxed(Point2::new(x, 50.0), 28.0, 28.0)],
+            };
+            let u = tr.update(&d);
+            if f == 22 {
+                tr.watch_merges(1);
+            }
+            if split_at.is_none() && u.split.iter().any(|s| s.lost == 1) {
+                split_at = Some(f);
+            }
+        }
+        // The watch remembers the car's 200 px², not the van's first 1200.
+        assert_eq!(split_at, Some(38));
+    }
+
     /// Two 12x24 px pedestrians walking towards each other on one row (A from the left at +3
     /// px/frame, B from the right at −3), seen as one blob (their union) while they overlap. Returns
     /// per frame the ids of the tracks nearest to A and to B and the last update.
@@ -836,6 +927,22 @@ mod tests {
         let bad = TrackerConfig { split_on_reversal: HeadingCheck { cos: 2.0, ..HeadingCheck::ROAD }, ..TrackerConfig::default() };
         let e = Tracker::new(bad).unwrap_err().to_string();
         assert!(e.contains("split_on_reversal") && e.contains("cos"), "{e}");
+    }
+
+    #[test]
+    fn the_merge_exit_split_is_configured_like_the_reversal_split() {
+        let cfg: TrackerConfig = toml::from_str("[split_on_merge_exit]\nsize_ratio = 3.0").unwrap();
+        assert_eq!(cfg.split_on_merge_exit, MergeCheck { size_ratio: 3.0, ..MergeCheck::SPLIT });
+        let cfg: TrackerConfig = toml::from_str("[split_on_merge_exit]\nonset_area_ratio = 0.0").unwrap();
+        assert!(!cfg.split_on_merge_exit.is_on());
+        let bad = TrackerConfig { split_on_merge_exit: MergeCheck { size_ratio: 0.9, ..MergeCheck::SPLIT }, ..TrackerConfig::default() };
+        let e = Tracker::new(bad).unwrap_err().to_string();
+        assert!(e.contains("split_on_merge_exit") && e.contains("size_ratio"), "{e}");
+        // Off, a watched track is never split.
+        let mut off = Tracker::new(TrackerConfig { split_on_merge_exit: MergeCheck::OFF, ..TrackerConfig::default() }).unwrap();
+        off.update(&[boxed(Point2::new(10.0, 10.0), 10.0, 10.0)]);
+        off.watch_merges(1);
+        assert!(off.tracks.iter().all(|t| t.merge.is_none()));
     }
 
     #[test]
