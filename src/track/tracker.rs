@@ -135,9 +135,9 @@ pub struct TrackerConfig {
     /// Split a watched track ([`Tracker::watch_merges`]) that came out of a merge holding an
     /// object of another size ([`super::merge_exit`]), the same way as `split_on_reversal`. On
     /// (`MergeCheck::SPLIT`; `MergeCheck::OFF` turns it off); the omni pipeline watches the
-    /// tracks whose class is decided. Measured in the README: hybrid answers wrong on the three
-    /// dense sets 13 → 8 (of 530), system answers right unchanged (702), sparse traffic the same
-    /// but one system answer.
+    /// tracks whose class is decided. Measured in the README: wrong hybrid answers on the three
+    /// dense sets 13 → 6 (of 530), system answers right 702 → 703; in sparse traffic the same
+    /// five wrong answers, system answers 510 → 511.
     pub split_on_merge_exit: MergeCheck,
     /// Kalman noise.
     pub noise: CvNoise,
