@@ -10,8 +10,8 @@
 //! The tracker runs it only on tracks armed with [`super::tracker::Tracker::watch_merges`]; the
 //! omni pipeline arms a track once its class is decided (it has left the region). Run on every
 //! track it split many tracks on their own object inside the region, where an object's size
-//! changes most and its votes are still being counted (README, "A split when a decided track
-//! comes out of a merge").
+//! changes most and its votes are still being counted (README, "Shipped: the same split, only
+//! after a track's class is decided").
 
 use crate::geom::Point2;
 use serde::{Deserialize, Serialize};
@@ -30,6 +30,7 @@ pub struct MergeCheck {
     /// After the merge, a speed this many times the remembered one, or under its inverse, is
     /// another object (0: size only); the faster of the two at least `min_speed_px`.
     pub speed_ratio: f64,
+    /// Below this speed (px per frame) both before and after, speeds are noise and not compared.
     pub min_speed_px: f64,
     /// Frames after the merge over which the area and speed are measured.
     pub window: usize,
@@ -49,6 +50,7 @@ impl MergeCheck {
     /// No check.
     pub const OFF: MergeCheck = MergeCheck { onset_area_ratio: 0.0, ..MergeCheck::SPLIT };
 
+    /// Whether the check runs at all.
     pub fn is_on(&self) -> bool {
         self.onset_area_ratio > 0.0
     }
@@ -123,7 +125,7 @@ impl MergeWatch {
     /// and how many frames it had missed before this one. True when it came out of a merge on
     /// another object; the watch then starts afresh.
     pub fn observe(&mut self, check: &MergeCheck, area: f64, centroid: Point2, speed: f64, missed: u32) -> bool {
-        if !check.is_on() || !(area.is_finite() && area > 0.0) {
+        if !(check.is_on() && area.is_finite() && area > 0.0) {
             return false;
         }
         if self.area <= 0.0 {

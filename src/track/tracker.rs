@@ -48,8 +48,8 @@ use serde::{Deserialize, Serialize};
 use super::assign::{Assignment, Hungarian};
 use super::boxmodel::{BoxModel, FitParams};
 use super::heading::{HeadingCheck, HeadingWindow};
-use super::merge_exit::{MergeCheck, MergeWatch};
 use super::kalman::{CvNoise, KalmanCv};
+use super::merge_exit::{MergeCheck, MergeWatch};
 use crate::geom::{Point2, Rect};
 use crate::omni::blobs::Blob;
 
