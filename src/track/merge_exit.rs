@@ -45,7 +45,8 @@ impl MergeCheck {
     /// its object and takes the next blob on its path), and what comes out of it is another
     /// object when its mean area over 8 frames is over 2.2 times the remembered one or under
     /// its inverse. Speed is not tested: a fourfold speed test gave one wrong answer fewer and
-    /// one system answer fewer on the dense sets, and would split a vehicle that stops (README).
+    /// one system answer fewer on the dense sets, and would split a vehicle that stops just after
+    /// a merge (README).
     pub const SPLIT: MergeCheck = MergeCheck { onset_area_ratio: 1.8, gap_frames: 2, size_ratio: 2.2, speed_ratio: 0.0, min_speed_px: 0.6, window: 8, max_merge_frames: 25 };
     /// No check.
     pub const OFF: MergeCheck = MergeCheck { onset_area_ratio: 0.0, ..MergeCheck::SPLIT };
