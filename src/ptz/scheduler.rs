@@ -101,8 +101,9 @@ pub struct SchedulerConfig {
     /// A successor must be a matched, confirmed track within this distance of where the lost
     /// track would be now (its last matched position moved on by its velocity), omni px.
     pub follow_handover_radius_px: f64,
-    /// Classify jobs for a track the omni tracker started when it split a track at a turn
-    /// (`TrackerConfig::split_on_reversal`). Its object entered the region under another track
+    /// Classify jobs for a track the omni tracker started when it split a track at a turn or at
+    /// a merge's exit (`TrackerConfig::split_on_reversal`, `split_on_merge_exit`; the second
+    /// only after the region). Its object entered the region under another track
     /// and had its job then. Seeds 201–204, 120 s (objects with a PTZ vote / hybrid answers
     /// right): `skip` 183 / 173, `last` 175 / 166, `queue` 167 / 162: more jobs for one camera
     /// cost more objects their view than the successors gain.
@@ -375,8 +376,9 @@ pub struct Scheduler {
     /// Tracks that took over a lost follow target: they carry its class until their own is
     /// decided.
     successors: BTreeSet<u64>,
-    /// Live tracks the omni tracker started when it split a track at a turn (`OmniEvent::Split`):
-    /// on the object the split track had switched to, so never a follow's successor.
+    /// Live tracks the omni tracker started when it split a track (`OmniEvent::Split`, at a turn
+    /// or a merge's exit): on the object the split track had switched to, so never a follow's
+    /// successor.
     split_successors: BTreeSet<u64>,
     /// The followed object's omni positions, one per omni frame, oldest first, over
     /// [`TURN`]'s windows (kept across handovers: the same object), each with the newest track
@@ -570,7 +572,7 @@ impl Scheduler {
         for e in &frame.events {
             match *e {
                 OmniEvent::EnteredRegion { track_id, .. } if self.split_successors.contains(&track_id) && self.cfg.split_successor_jobs == SplitSuccessorJobs::Skip => {
-                    ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id, t_s, reason: "a track split off at a turn: its object entered under another track" });
+                    ev.push(ScheduleEvent::Skipped { kind: JobKind::Classify, track_id, t_s, reason: "the successor of a split track: its object entered under another track" });
                 }
                 OmniEvent::EnteredRegion { track_id, .. } if self.cfg.classify_enabled => {
                     self.classify_queue.push_back(Pending { track_id, entered_s: t_s });
