@@ -222,8 +222,6 @@ pub struct OmniPipeline<'m> {
     detections: Vec<Detection>,
     update: TrackerUpdate,
     votes: Vec<VoteSlot>,
-    /// Tracks whose class was decided this frame (their merges are watched from the next).
-    decided: Vec<u64>,
     out: OmniFrame,
     size: Option<(usize, usize)>,
     frames: u64,
@@ -247,7 +245,6 @@ impl<'m> OmniPipeline<'m> {
             detections: Vec::new(),
             update: TrackerUpdate::default(),
             votes: Vec::new(),
-            decided: Vec::new(),
             out: OmniFrame::default(),
             size: None,
             frames: 0,
@@ -433,7 +430,10 @@ impl<'m> OmniPipeline<'m> {
                     Some(t) => {
                         if let Some((class, votes)) = decision(t) {
                             self.out.events.push(OmniEvent::Classified { track_id: r.id, frame, class, votes });
-                            self.decided.push(r.id);
+                            // Decided means it has left the region: from the next frame on, a
+                            // merge it comes out of on another object ends it
+                            // (`TrackerConfig::split_on_merge_exit`).
+                            self.tracker.watch_merges(r.id);
                         }
                     }
                     None => {}
@@ -449,11 +449,6 @@ impl<'m> OmniPipeline<'m> {
         }
         for s in &self.update.split {
             self.out.events.push(OmniEvent::Split { track_id: s.lost, frame, successor: s.successor });
-        }
-        // A track whose class is decided has left the region: from here on, a merge it comes out
-        // of on another object ends it (`TrackerConfig::split_on_merge_exit`).
-        for id in self.decided.drain(..) {
-            self.tracker.watch_merges(id);
         }
         // Confirmed tracks the tracker dropped this frame: decide if inside, then report the loss.
         for &id in &self.update.lost {

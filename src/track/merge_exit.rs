@@ -164,11 +164,11 @@ impl MergeWatch {
                 let other_size = r > check.size_ratio || r < 1.0 / check.size_ratio;
                 let (lo, hi) = (self.speed.min(after_speed), self.speed.max(after_speed));
                 let other_speed = check.speed_ratio > 0.0 && hi >= check.min_speed_px && hi > check.speed_ratio * lo;
-                *self = MergeWatch { area: mean_area, speed, phase: Phase::Normal };
                 if other_size || other_speed {
                     *self = MergeWatch::default();
                     return true;
                 }
+                *self = MergeWatch { area: mean_area, speed, phase: Phase::Normal };
             }
         }
         false
