@@ -47,6 +47,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "follow_standby_s" => c.scheduler.follow_standby_s = f()?,
         "follow_standby_votes" => c.scheduler.follow_standby_votes = v.parse()?,
         "follow_standby_share" => c.scheduler.follow_standby_share = f()?,
+        "vote_speed_ratio" => c.vote_speed_ratio = if v == "off" { None } else { Some(f()?) },
         "follow_pedestrian_max_speed_m_s" => c.follow_pedestrian_max_speed_m_s = f()?,
         "follow_speed_window" => c.follow_speed_window = v.parse()?,
         "follow_reversal_window" => c.follow_reversal_window = v.parse()?,
@@ -131,7 +132,46 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             },
         }
     }
-    let r = evaluate_hybrid(sc, &knn, Some(omni), &lut, &models, &p, |_, _| {})?;
+    // DUMP=TRACK:DIR writes every PTZ frame with a vote for that track (voting blob in green,
+    // true boxes in red), to look at what the loop voted on.
+    let dump = std::env::var("DUMP").ok().and_then(|d| d.split_once(':').map(|(t, dir)| (t.parse::<u64>(), dir.to_string())));
+    let r = match dump {
+        Some((Ok(track), dir)) => {
+            std::fs::create_dir_all(&dir)?;
+            let mut n = 0u32;
+            hybridcam::lockstep::hybrid_eval::evaluate_hybrid_with(sc, &knn, Some(omni), &lut, &models, &p, |_, _| {}, |sim, frame, out| {
+                let votes: Vec<_> = out.votes_cast.iter().filter(|v| v.track_id == track).collect();
+                if votes.is_empty() {
+                    return Ok(());
+                }
+                let mut img = frame.clone();
+                let mut rect = |b: hybridcam::geom::Rect, c: [u8; 3]| {
+                    let (x0, y0) = (b.x.max(0.0) as usize, b.y.max(0.0) as usize);
+                    let (x1, y1) = ((b.right() as usize).min(img.width - 1), (b.bottom() as usize).min(img.height - 1));
+                    for x in x0..=x1 {
+                        img.set(x, y0.min(img.height - 1), c);
+                        img.set(x, y1, c);
+                    }
+                    for y in y0..=y1 {
+                        img.set(x0.min(img.width - 1), y, c);
+                        img.set(x1, y, c);
+                    }
+                };
+                for o in &sim.truth().objects {
+                    if let Some(b) = o.ptz_bbox {
+                        rect(b, [0, 0, 255]);
+                    }
+                }
+                for v in &votes {
+                    rect(v.bbox, if v.counted { [0, 255, 0] } else { [255, 0, 0] });
+                }
+                n += 1;
+                let _ = hybridcam::video::write_bgr(Path::new(&format!("{dir}/{n:04}.png")), &img);
+                Ok(())
+            })?
+        }
+        _ => evaluate_hybrid(sc, &knn, Some(omni), &lut, &models, &p, |_, _| {})?,
+    };
     for o in &r.per_object {
         println!("{}", serde_json::to_string(o)?);
     }

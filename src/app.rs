@@ -221,6 +221,7 @@ impl App {
                 PtzDriverConfig::Onvif(_) => cfg.ptz.mount_height_m,
             },
             zoom_max: driver.limits().zoom_max,
+            vote_speed_ratio: cfg.ptz.vote_speed_ratio,
             home: cfg.ptz.home.unwrap_or(ptz_sim.ptz_home()),
             ..Default::default()
         };
@@ -1089,6 +1090,10 @@ impl PtzActor<'_> {
                 PtzEvent::PtzClassified { track_id, t_s, ptz_only, hybrid, .. } => self.answer(track_id, t_s, ptz_only, hybrid),
                 PtzEvent::HybridDecided { track_id, t_s, hybrid, .. } => self.answer(track_id, t_s, None, hybrid),
                 PtzEvent::DriverFailed { error, .. } => self.driver_failed(error),
+                PtzEvent::VotesStopped { track_id, t_s, speed_ratio } => {
+                    self.send_activity(HubEvent::VotesStopped { track_id, t_s, speed_ratio });
+                    self.activity_out.send_replace(Arc::new(self.activity.clone()));
+                }
             }
         }
     }

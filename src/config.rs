@@ -27,6 +27,7 @@
 //! point_zoom = 2.0             # zoom for operator "point here" commands
 //! manual_hold_s = 10.0         # scheduled jobs wait this long after an operator command
 //! mount_height_m = 4.5         # PTZ height above the road (a real PTZ; the simulated one's is known)
+//! vote_speed_ratio = 5.0       # a decided track whose speed changes this much stops voting (0: off)
 //!
 //! [stream]
 //! jpeg_quality = 75
@@ -145,6 +146,9 @@ pub struct RawPtz {
     /// Height of the PTZ above the road, metres: lets the loop measure a followed object's
     /// ground speed (a "pedestrian" moving like a car is a track that switched objects).
     pub mount_height_m: Option<f64>,
+    /// A decided track whose ground speed changes by more than this factor stops voting
+    /// (`PtzLoopConfig::vote_speed_ratio`; 0: off).
+    pub vote_speed_ratio: Option<f64>,
     /// The pose the loop sends the PTZ to when idle: [pan_deg, tilt_deg, zoom].
     pub home: Option<[f64; 3]>,
     /// Overrides the LUT file's zoom law.
@@ -271,6 +275,8 @@ pub struct PtzConfig {
     pub hfov_deg: Option<f64>,
     /// `None`: the simulated rig's on the simulated site; unknown (speed check off) with a real PTZ.
     pub mount_height_m: Option<f64>,
+    /// `None`: every PTZ vote counts (`PtzLoopConfig::vote_speed_ratio`).
+    pub vote_speed_ratio: Option<f64>,
     /// `None`: the simulated rig's home pose.
     pub home: Option<PtzPose>,
 }
@@ -515,6 +521,12 @@ impl Config {
         if let Some(h) = p.mount_height_m.filter(|h| !(h.is_finite() && *h > 0.0 && *h <= 200.0)) {
             return Err(invalid("ptz.mount_height_m", format!("{h} must be in (0, 200] metres")));
         }
+        let vote_speed_ratio = match p.vote_speed_ratio {
+            None => crate::ptz::pipeline::PtzLoopConfig::default().vote_speed_ratio,
+            Some(r) if r == 0.0 => None,
+            Some(r) if r.is_finite() && r > 1.0 => Some(r),
+            Some(r) => return Err(invalid("ptz.vote_speed_ratio", format!("{r} must be > 1 (or 0: off)"))),
+        };
         if let Some(h) = p.home.filter(|h| !(h.iter().all(|v| v.is_finite()) && h[2] >= 1.0)) {
             return Err(invalid("ptz.home", format!("{h:?} must be [pan_deg, tilt_deg, zoom ≥ 1], finite")));
         }
@@ -532,6 +544,7 @@ impl Config {
                 frame_size,
                 hfov_deg: p.hfov_deg,
                 mount_height_m: p.mount_height_m,
+                vote_speed_ratio,
                 home: p.home.map(|[pan, tilt, zoom]| PtzPose::new(pan, tilt, zoom)),
             },
             stream: StreamConfig { jpeg_quality, ptz_max_width },
@@ -683,6 +696,9 @@ mod tests {
         assert_eq!(parse("[ptz]\nfollow_turn_handover_s = 0.5").unwrap().ptz.scheduler.follow_turn_handover_s, 0.5);
         assert_eq!(c.ptz.scheduler.follow_standby_s, 1.5, "on by default");
         assert_eq!(parse("[ptz]\nfollow_standby_s = 0").unwrap().ptz.scheduler.follow_standby_s, 0.0);
+        assert_eq!(c.ptz.vote_speed_ratio, Some(5.0), "on by default");
+        assert_eq!(parse("[ptz]\nvote_speed_ratio = 0").unwrap().ptz.vote_speed_ratio, None);
+        assert_eq!(parse("[ptz]\nvote_speed_ratio = 8").unwrap().ptz.vote_speed_ratio, Some(8.0));
         assert!(parse("[omni]\ncolour = true").unwrap().omni.colour);
         let e = parse("[omni]\ncolour = \"yes\"").unwrap_err().to_string();
         assert!(e.contains("colour"), "{e}");
@@ -697,6 +713,8 @@ mod tests {
             ("[ptz]\nmount_height_m = -1.0", "ptz.mount_height_m"),
             ("[ptz]\nfollow_turn_handover_s = -0.5", "follow_turn_handover_s"),
             ("[ptz]\nfollow_standby_s = -1", "follow_standby_s"),
+            ("[ptz]\nvote_speed_ratio = 1", "ptz.vote_speed_ratio"),
+            ("[ptz]\nvote_speed_ratio = -3", "ptz.vote_speed_ratio"),
             ("[omni]\nlooping = true", "omni.looping"),
         ] {
             let e = parse(text).unwrap_err().to_string();

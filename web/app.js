@@ -308,6 +308,10 @@ function activity(kind, e) {
 function onActivity(e) {
   if (e.type === "schedule") activity(e.event.event, e.event);
   else if (e.type === "command") activity("command", { t_s: e.t_s, reason: describe(e.command) });
+  else if (e.type === "votes_stopped") {
+    const why = `speed ${fmt(e.speed_ratio, 2)}× its speed when classified: on another object, later PTZ votes not counted`;
+    activity("votes_stopped", { t_s: e.t_s, kind: "track", track_id: e.track_id, reason: why });
+  }
 }
 
 // ---- health --------------------------------------------------------------------------------------
@@ -394,7 +398,7 @@ function connect() {
       case "ptz": renderPtz(e); break;
       case "classification": onClassification(e.record); break;
       case "ptz_answer": onPtzAnswer(e); break;
-      case "schedule": case "command": onActivity(e); break;
+      case "schedule": case "command": case "votes_stopped": onActivity(e); break;
       case "lagged": state.lagged += e.missed; break;
       default: break;
     }

@@ -189,9 +189,10 @@ pub struct ActivityLog {
 }
 
 impl ActivityLog {
-    /// Keeps `e` if it is a schedule event or a command (other events are not activity).
+    /// Keeps `e` if it is a schedule event, a command or a track whose votes stopped (other
+    /// events are not activity).
     pub fn push(&mut self, e: &HubEvent) {
-        if !matches!(e, HubEvent::Schedule { .. } | HubEvent::Command { .. }) {
+        if !matches!(e, HubEvent::Schedule { .. } | HubEvent::Command { .. } | HubEvent::VotesStopped { .. }) {
             return;
         }
         if self.entries.len() == ACTIVITY_ENTRIES {
@@ -309,6 +310,9 @@ pub enum HubEvent {
     Schedule { event: ScheduleEvent },
     /// An operator command the PTZ actor carried out.
     Command { t_s: f64, command: PtzCommand },
+    /// The PTZ loop stopped counting a track's votes: its ground speed changed by `speed_ratio`
+    /// since its class was decided, so it is taken to be on another object.
+    VotesStopped { track_id: u64, t_s: f64, speed_ratio: f64 },
 }
 
 /// Operator commands to the PTZ actor.
@@ -478,7 +482,7 @@ mod tests {
     use crate::ptz::scheduler::JobKind;
 
     #[test]
-    fn activity_log_keeps_the_newest_schedule_events_and_commands_only() {
+    fn activity_log_keeps_the_newest_schedule_events_commands_and_stopped_votes_only() {
         let mut log = ActivityLog::default();
         log.push(&HubEvent::PtzAnswer { track_id: 1, t_s: 0.0, ptz_only: None, hybrid: None });
         assert!(log.entries.is_empty(), "a PTZ answer is not activity");
@@ -486,9 +490,11 @@ mod tests {
             let event = ScheduleEvent::Started { kind: JobKind::Classify, track_id: k as u64, t_s: k as f64, reason: "r" };
             log.push(&HubEvent::Schedule { event });
         }
+        log.push(&HubEvent::VotesStopped { track_id: 3, t_s: 98.0, speed_ratio: 0.1 });
         log.push(&HubEvent::Command { t_s: 99.0, command: PtzCommand::Home });
         assert_eq!(log.entries.len(), ACTIVITY_ENTRIES);
-        let first = ScheduleEvent::Started { kind: JobKind::Classify, track_id: 6, t_s: 6.0, reason: "r" };
+        assert_eq!(log.entries[ACTIVITY_ENTRIES - 2], HubEvent::VotesStopped { track_id: 3, t_s: 98.0, speed_ratio: 0.1 });
+        let first = ScheduleEvent::Started { kind: JobKind::Classify, track_id: 7, t_s: 7.0, reason: "r" };
         assert_eq!(log.entries.front(), Some(&HubEvent::Schedule { event: first }), "the oldest went first");
         assert_eq!(log.entries.back(), Some(&HubEvent::Command { t_s: 99.0, command: PtzCommand::Home }));
     }

@@ -163,6 +163,13 @@ pub struct PtzDiagnosis {
     /// overlapped most at that moment: the track had switched objects (a tracker error), not
     /// the PTZ taken the wrong blob.
     pub votes_on_track_switch: u32,
+    /// Votes not counted (`vote_speed_ratio`): on this object / on another / on neither.
+    pub dropped_on_object: u32,
+    pub dropped_on_other: u32,
+    pub dropped_on_nothing: u32,
+    /// Per vote cast after the omni class was decided: the track's speed ratio then and where
+    /// the blob was (1 this object, -1 another, 0 neither).
+    pub speed_ratios: Vec<(f64, i8)>,
     /// Zoom of the job's first still frame, and the tallest and widest the object's true box
     /// (clipped to the frame) was over the still frames: a box as tall as the frame is cut off.
     pub still_zoom: Option<f64>,
@@ -435,9 +442,9 @@ type StillView = (Option<crate::geom::Point2>, Vec<(u64, bool, Rect)>);
 type BlobMatch = (f64, Option<(u64, f64, f64)>);
 /// One still frame: every object's true centre projected into the PTZ frame (id, pixel).
 type Centres = Vec<(u64, (f64, f64))>;
-/// One vote: the best-matching object (IoU ≥ 0.3) of the voting blob, and the object the
-/// track's omni box overlapped most then.
-type VoteMatch = (Option<u64>, Option<u64>);
+/// One vote: the best-matching object (IoU ≥ 0.3) of the voting blob, the object the track's
+/// omni box overlapped most then, the track's speed ratio and whether the vote counted.
+type VoteMatch = (Option<u64>, Option<u64>, Option<f64>, bool);
 
 /// What the PTZ saw per classify job, kept until the track → object match is known.
 #[derive(Default)]
@@ -482,14 +489,30 @@ impl Diagnoser {
         d.first_still_px = cs.and_then(|c| c.first()).and_then(px_of);
         d.last_still_px = cs.and_then(|c| c.last()).and_then(px_of);
         d.still_zoom = self.zooms.get(&track).copied();
-        for (m, on) in self.votes.get(&track).into_iter().flatten() {
-            match m {
-                Some(id) if *id == object => d.votes_on_object += 1,
-                Some(_) => {
+        for (m, on, ratio, counted) in self.votes.get(&track).into_iter().flatten() {
+            let place = match m {
+                Some(id) if *id == object => 1,
+                Some(_) => -1,
+                None => 0,
+            };
+            if let Some(r) = ratio {
+                d.speed_ratios.push((*r, place));
+            }
+            if !counted {
+                match place {
+                    1 => d.dropped_on_object += 1,
+                    -1 => d.dropped_on_other += 1,
+                    _ => d.dropped_on_nothing += 1,
+                }
+                continue;
+            }
+            match place {
+                1 => d.votes_on_object += 1,
+                -1 => {
                     d.votes_on_other += 1;
                     d.votes_on_track_switch += (m == on) as u32;
                 }
-                None => d.votes_on_nothing += 1,
+                _ => d.votes_on_nothing += 1,
             }
         }
         let k = d.predicted_frames.max(1) as f64;
@@ -529,9 +552,9 @@ impl Diagnoser {
         }
         if !out.votes_cast.is_empty() {
             let truth = sim.truth();
-            for &(track, blob) in &out.votes_cast {
-                let best = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b.iou(&blob)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1));
-                self.votes.entry(track).or_default().push((best.map(|b| b.0), omni_object(track)));
+            for v in &out.votes_cast {
+                let best = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b.iou(&v.bbox)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1));
+                self.votes.entry(v.track_id).or_default().push((best.map(|b| b.0), omni_object(v.track_id), v.speed_ratio, v.counted));
             }
         }
         let Job::Classify { track_id, .. } = job else { return };

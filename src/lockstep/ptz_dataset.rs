@@ -208,7 +208,7 @@ pub fn write_loop_dataset(
         let (w, h) = (frame.width as f64, frame.height as f64);
         let truth = sim.truth();
         let gray = frame.to_gray();
-        for &(track, b) in &ptz_out.votes_cast {
+        for &crate::ptz::pipeline::CastVote { track_id: track, bbox: b, .. } in ptz_out.votes_cast.iter().filter(|v| v.counted) {
             let Some(class) = sample_class(&truth, b, (w, h), min_iou) else { continue };
             let k = matched.entry(track).or_default();
             *k += 1;

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod entry;
 pub mod follow_guard;
 pub mod foreground;
+pub mod identity_watch;
 pub mod scheduler;
 pub mod pipeline;
 pub mod track_motion;

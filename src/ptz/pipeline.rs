@@ -62,6 +62,7 @@ use crate::mapping::zoom::ZoomLaw;
 use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
 use crate::ptz::entry::{direction_of, entry_aim, view_half_angles, zoom_to_fill, zoom_to_hold, GroundTrack};
 use crate::ptz::follow_guard::{FollowGuard, FollowGuardConfig, Switched};
+use crate::ptz::identity_watch::IdentityWatch;
 use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
 use crate::ptz::track_motion::TrackMotion;
 use crate::ptz::scheduler::{ClassifyOrder, Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
@@ -173,6 +174,12 @@ pub struct PtzLoopConfig {
     /// 0.718 / 0.780 without the check, 0.741 / 0.816 / 0.847 / 0.876 with it (7 m/s, 16
     /// frames); 4 m/s over 8 frames in a row also ended follows of walkers.
     pub follow_pedestrian_max_speed_m_s: f64,
+    /// `Some(r)`: a vote cast after a track's omni class is decided counts only while the
+    /// track's ground speed (LUT, median centroid step) is within a factor `r` of its speed at
+    /// the decision. A track whose speed changes that much has gone over to another object
+    /// (a motorcycle's track that went on with a walker it passed), and the PTZ would vote on
+    /// that object under the first one's class. `None`: every vote counts.
+    pub vote_speed_ratio: Option<f64>,
     /// Omni frames of that median (a 0.64 s window at 25 fps).
     pub follow_speed_window: usize,
     /// A followed track whose mean velocity over the last `follow_reversal_window` omni frames
@@ -259,6 +266,7 @@ impl Default for PtzLoopConfig {
             follow_acquire_share: Some(0.35),
             mount_height_m: None,
             follow_pedestrian_max_speed_m_s: 7.0,
+            vote_speed_ratio: Some(5.0),
             follow_speed_window: 16,
             follow_reversal_window: 12,
             follow_reversal_history: 24,
@@ -316,6 +324,9 @@ impl PtzLoopConfig {
         }
         if !(self.follow_pedestrian_max_speed_m_s.is_finite() && self.follow_pedestrian_max_speed_m_s >= 0.0) {
             return bad("follow_pedestrian_max_speed_m_s", "must be finite and ≥ 0 (0: off)");
+        }
+        if self.vote_speed_ratio.is_some_and(|r| !(r.is_finite() && r > 1.0)) {
+            return bad("vote_speed_ratio", "must be finite and > 1");
         }
         if self.follow_speed_window == 0 {
             return bad("follow_speed_window", "must be ≥ 1");
@@ -406,6 +417,10 @@ pub enum PtzEvent {
     /// it was decided on.
     HybridDecided { track_id: u64, t_s: f64, omni: ObjectClass, hybrid: Option<ObjectClass>, votes: PtzVotes },
     DriverFailed { t_s: f64, error: String },
+    /// A decided track's ground speed left the range of its speed when its class was decided
+    /// (`speed_ratio`, now over then; [`crate::ptz::identity_watch`]): it is taken to be on
+    /// another object, and its later PTZ votes do not count.
+    VotesStopped { track_id: u64, t_s: f64, speed_ratio: f64 },
 }
 
 /// Serialisable snapshot for the dashboard.
@@ -432,7 +447,19 @@ pub struct PtzOutput {
     /// This frame was still, past warm-up, and its largest blob was classified.
     pub classified: Option<(Rect, crate::classify::svm::PtzAnswer)>,
     /// Every blob that voted this frame and the track it voted for (the job's and those in passing).
-    pub votes_cast: Vec<(u64, Rect)>,
+    pub votes_cast: Vec<CastVote>,
+}
+
+/// One blob's vote for a track, as the evaluation's diagnosis sees it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CastVote {
+    pub track_id: u64,
+    pub bbox: Rect,
+    /// The track's ground speed now over its speed when its omni class was decided (`None`:
+    /// not decided yet, or no ground speed).
+    pub speed_ratio: Option<f64>,
+    /// Whether the vote was counted (not once the track is doubted, `vote_speed_ratio`).
+    pub counted: bool,
 }
 
 /// The PTZ loop (module docs).
@@ -486,6 +513,8 @@ pub struct PtzPipeline<'m> {
     last_seen: BTreeMap<u64, u64>,
     frame: u64,
     omni_class: BTreeMap<u64, ObjectClass>,
+    /// Whether each decided track is still on its object (`vote_speed_ratio`).
+    identity: IdentityWatch,
     decided: BTreeMap<u64, bool>,
     /// The tally each published hybrid answer was decided on.
     published: BTreeMap<u64, PtzVotes>,
@@ -539,6 +568,7 @@ impl<'m> PtzPipeline<'m> {
             last_seen: BTreeMap::new(),
             frame: 0,
             omni_class: BTreeMap::new(),
+            identity: IdentityWatch::new(cfg.vote_speed_ratio),
             decided: BTreeMap::new(),
             published: BTreeMap::new(),
             skipped: Vec::new(),
@@ -713,6 +743,9 @@ impl<'m> PtzPipeline<'m> {
         for e in &omni.events {
             if let OmniEvent::Classified { track_id, class: Some(c), .. } = *e {
                 self.omni_class.insert(track_id, c);
+                if let Some(v) = omni.tracks.iter().find(|t| t.id == track_id).and_then(|t| self.ground_speed(t)) {
+                    self.identity.decided(track_id, v);
+                }
                 if let (Some(&v), false) = (self.votes.get(&track_id), self.decided.get(&track_id).copied().unwrap_or(false)) {
                     self.decided.insert(track_id, true);
                     self.published.insert(track_id, v);
@@ -740,12 +773,14 @@ impl<'m> PtzPipeline<'m> {
         if let Some(cap) = self.cfg.vote_retention {
             keep_newest(&mut self.votes, cap);
             keep_newest(&mut self.omni_class, cap);
+            self.identity.keep_newest(cap);
             keep_newest(&mut self.decided, cap);
             keep_newest(&mut self.published, cap);
         }
         if self.cfg.follow_velocity_window > 0 {
             self.motion.observe(omni);
         }
+        self.watch_identities(t_s, omni);
         if self.guard_cfg.reversal_prehistory {
             let confirmed: Vec<(u64, Point2)> = omni.tracks.iter().filter(|t| t.state == TrackState::Confirmed).map(|t| (t.id, t.velocity)).collect();
             self.guard.remember(&self.guard_cfg, &confirmed);
@@ -878,6 +913,12 @@ impl<'m> PtzPipeline<'m> {
 
     /// Classifies one blob for `track_id` and adds its votes.
     fn classify_blob(&mut self, frame: &BgrImage, bbox: Rect, track_id: u64) -> Result<Option<crate::classify::svm::PtzAnswer>, PtzLoopError> {
+        let speed_ratio = self.identity.ratio(track_id);
+        let counted = !self.identity.doubted(track_id);
+        self.out.votes_cast.push(CastVote { track_id, bbox, speed_ratio, counted });
+        if !counted {
+            return Ok(None);
+        }
         let hw = bbox.h / bbox.w.max(1e-9);
         let route = self.models.decider.route(hw);
         let pm = self.models.pedestrian_motorcycle.predict(&self.ex.extract_bgr(PtzRoute::PedestrianMotorcycle, frame, bbox)?)?.0;
@@ -886,7 +927,6 @@ impl<'m> PtzPipeline<'m> {
         let omni = self.omni_class.get(&track_id).copied();
         let hybrid_route = omni.map(PtzRoute::for_class);
         let hybrid = hybrid_route.map(|r| if r == PtzRoute::CarVan { cvan } else { pm });
-        self.out.votes_cast.push((track_id, bbox));
         let v = self.votes.entry(track_id).or_default();
         v.frames += 1;
         v.ptz_only[ptz_only.index()] += 1;
@@ -895,6 +935,23 @@ impl<'m> PtzPipeline<'m> {
         v.decider_car_van += (route == PtzRoute::CarVan) as u32;
         let answer = crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid };
         Ok(Some(answer))
+    }
+
+    /// One omni frame for the identity watch: every decided track's ground speed now.
+    fn watch_identities(&mut self, t_s: f64, omni: &OmniFrame) {
+        for t in &omni.tracks {
+            let Some(v) = self.identity.watches(t.id).then(|| self.ground_speed(t)).flatten() else { continue };
+            if let Some(speed_ratio) = self.identity.observe(t.id, v) {
+                self.out.events.push(PtzEvent::VotesStopped { track_id: t.id, t_s, speed_ratio });
+            }
+        }
+    }
+
+    /// A track's ground speed (camera heights per second): its median centroid step (or the
+    /// Kalman velocity) through the LUT ([`GroundTrack`]).
+    fn ground_speed(&self, tr: &OmniTrack) -> Option<f64> {
+        let velocity = self.motion.velocity(tr.id, VOTE_SPEED_MIN_STEPS).unwrap_or(tr.velocity);
+        GroundTrack::of(self.lut, &OmniTrack { velocity, ..*tr }, self.cfg.fps).map(|g| g.vel[0].hypot(g.vel[1]))
     }
 
     /// Pose for an omni point (LUT) at a zoom, if reachable.
@@ -1330,6 +1387,8 @@ mod assoc_tests {
 /// A first motion larger than this (degrees) ends the response-latency measurement (real
 /// cameras report their position with some jitter).
 const RESPONSE_MOTION_DEG: f64 = 0.05;
+/// Centroid steps a track needs before its median step is its speed.
+const VOTE_SPEED_MIN_STEPS: usize = 6;
 
 /// Pan/tilt distance between two poses: the slower axis's travel, degrees.
 fn pose_distance_deg(a: PtzPose, b: PtzPose) -> f64 {
@@ -1550,14 +1609,70 @@ mod follow_tests {
         assert!((1..=3).contains(&commands_on), "it holds still, re-aiming at most when the exit point drifts: {commands_on}");
     }
 
-    #[test]
-    fn a_long_run_keeps_the_votes_of_the_newest_tracks_only() {
-        let models = PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap();
-        let lut = linear_lut();
+    /// The shipped models, the linear LUT and a simulated PTZ at home on a blank frame.
+    struct Rig {
+        models: PtzClassifier,
+        lut: Lut,
+        home: PtzPose,
+        clock: SimClock,
+        driver: SimPtzDriver,
+        frame: BgrImage,
+    }
+    fn rig() -> Rig {
         let home = PtzPose::new(0.0, -30.0, 1.0);
         let clock = SimClock::new(0.0);
-        let mut driver = SimPtzDriver::builder(clock.clone()).home(home).build().unwrap();
-        let frame = BgrImage::new(64, 48);
+        Rig {
+            models: PtzClassifier::load_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("training/models")).unwrap(),
+            lut: linear_lut(),
+            home,
+            driver: SimPtzDriver::builder(clock.clone()).home(home).build().unwrap(),
+            clock,
+            frame: BgrImage::new(64, 48),
+        }
+    }
+
+    #[test]
+    fn a_decided_track_that_slows_to_a_walk_stops_voting() {
+        let Rig { models, lut, home, clock, mut driver, frame } = rig();
+        let run = |ratio: Option<f64>, driver: &mut SimPtzDriver| {
+            let cfg = PtzLoopConfig { home, vote_speed_ratio: ratio, ..Default::default() };
+            let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+            let (mut x, mut stopped, mut counted) = (100.0, Vec::new(), Vec::new());
+            // A motorcycle's track, decided at frame 20 at 6 px/frame, goes on at a walker's
+            // 0.6 px/frame from frame 40; one blob is classified for it every frame.
+            for k in 0..80u64 {
+                let v = if k < 40 { 6.0 } else { 0.6 };
+                x += v;
+                let track = OmniTrack { centroid: Point2::new(x, 240.0), bbox: Rect::new(x - 5.0, 235.0, 10.0, 10.0), velocity: Point2::new(v, 0.0), ..crate::ptz::scheduler::tests::track(7) };
+                let events = if k == 20 { vec![OmniEvent::Classified { track_id: 7, frame: k, class: Some(ObjectClass::Motorcycle), votes: [0, 0, 9, 0] }] } else { Vec::new() };
+                let omni = OmniFrame { frame: k, tracks: vec![track], events };
+                clock.set(k as f64 / 25.0);
+                let status = driver.status();
+                let out = ptz.process(k as f64 / 25.0, &omni, &frame, status, driver).unwrap();
+                stopped.extend(out.events.iter().filter_map(|e| match e {
+                    PtzEvent::VotesStopped { track_id: 7, speed_ratio, .. } => Some((k, *speed_ratio)),
+                    _ => None,
+                }));
+                ptz.classify_blob(&frame, Rect::new(10.0, 10.0, 30.0, 20.0), 7).unwrap();
+                counted.push(ptz.out.votes_cast.last().is_some_and(|c| c.counted));
+            }
+            (stopped, counted, ptz.votes()[&7].frames)
+        };
+        let (stopped, counted, frames) = run(Some(5.0), &mut driver);
+        let [(k, q)] = stopped[..] else { panic!("one event: {stopped:?}") };
+        // The median of 12 steps turns at frame 46, then five frames out of range.
+        assert!((46..=54).contains(&k), "stopped at frame {k}");
+        assert!((q - 0.1).abs() < 0.02, "speed ratio {q}");
+        assert!(counted[..k as usize].iter().all(|&c| c) && counted[k as usize..].iter().all(|&c| !c));
+        assert_eq!(frames, k as u32);
+        let (stopped, counted, frames) = run(None, &mut driver);
+        assert!(stopped.is_empty() && counted.iter().all(|&c| c) && frames == 80, "off: every vote counts");
+        assert!(PtzLoopConfig { vote_speed_ratio: Some(1.0), ..Default::default() }.validate().is_err());
+    }
+
+    #[test]
+    fn a_long_run_keeps_the_votes_of_the_newest_tracks_only() {
+        let Rig { models, lut, home, clock, mut driver, frame } = rig();
         let run = |retention: Option<usize>, driver: &mut SimPtzDriver| {
             let cfg = PtzLoopConfig { home, vote_retention: retention, ..Default::default() };
             let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
