@@ -523,7 +523,7 @@ impl Config {
         }
         let vote_speed_ratio = match p.vote_speed_ratio {
             None => crate::ptz::pipeline::PtzLoopConfig::default().vote_speed_ratio,
-            Some(r) if r == 0.0 => None,
+            Some(0.0) => None,
             Some(r) if r.is_finite() && r > 1.0 => Some(r),
             Some(r) => return Err(invalid("ptz.vote_speed_ratio", format!("{r} must be > 1 (or 0: off)"))),
         };

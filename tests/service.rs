@@ -487,8 +487,8 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
     let mut follow_ids = Vec::new();
     let mut answers = Vec::new();
     let all = collector.join().unwrap();
-    // The activity log holds the newest schedule events and commands, in the order sent.
-    let activity: Vec<HubEvent> = all.iter().filter(|e| matches!(e, HubEvent::Schedule { .. } | HubEvent::Command { .. })).cloned().collect();
+    // The activity log holds the newest schedule events, commands and stopped votes, in the order sent.
+    let activity: Vec<HubEvent> = all.iter().filter(|e| matches!(e, HubEvent::Schedule { .. } | HubEvent::Command { .. } | HubEvent::VotesStopped { .. })).cloned().collect();
     let log = hub.activity.borrow().clone();
     let newest = &activity[activity.len().saturating_sub(hybridcam::dashboard::hub::ACTIVITY_ENTRIES)..];
     assert!(!newest.is_empty());
@@ -516,6 +516,10 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
             HubEvent::PtzAnswer { track_id, ptz_only, hybrid, .. } => {
                 assert!(ptz_only.is_some() || hybrid.is_some(), "an empty PTZ answer for #{track_id}");
                 answers.push(track_id);
+            }
+            HubEvent::VotesStopped { track_id, speed_ratio, .. } => {
+                assert!(!(0.2..=5.0).contains(&speed_ratio), "#{track_id} stopped at a speed ratio of {speed_ratio}");
+                kinds.insert("votes_stopped".into());
             }
             HubEvent::Command { command, .. } => {
                 assert_eq!(command, PtzCommand::SetTarget { class: Some(ObjectClass::Car) });
