@@ -222,6 +222,8 @@ impl App {
             },
             zoom_max: driver.limits().zoom_max,
             vote_speed_ratio: cfg.ptz.vote_speed_ratio,
+            // A real omni camera's image circle is not configured: its follows take the track as it is.
+            omni_circle: (o.source.spec == SourceSpec::Sim).then(|| (omni_sim.omni_camera().center, omni_sim.omni_camera().circle_radius_px())),
             home: cfg.ptz.home.unwrap_or(ptz_sim.ptz_home()),
             ..Default::default()
         };

@@ -300,6 +300,7 @@ pub fn evaluate_hybrid_with(
         zoom_max: s.ptz.zoom_max,
         home: sim.ptz_home(),
         mount_height_m: Some(sim.ptz_rig().position.z),
+        omni_circle: Some((sim.omni_camera().center, sim.omni_camera().circle_radius_px())),
         // Every track's votes are scored at the end.
         vote_retention: None,
         ..params.ptz

@@ -180,6 +180,12 @@ pub struct PtzLoopConfig {
     /// (a motorcycle's track that went on with a walker it passed), and the PTZ would vote on
     /// that object under the first one's class. `None`: every vote counts.
     pub vote_speed_ratio: Option<f64>,
+    /// The omni camera's image circle (centre, radius in omni pixels), when it is known. A
+    /// followed track whose box reaches it is leaving the omni view: its blob is cut by the
+    /// circle, so its centroid slides along the edge and its box shrinks while the object drives
+    /// on. The follow then steers by the track's last uncut ground position and velocity (dead
+    /// reckoning) and holds its zoom. `None`: no such check (the track as it is).
+    pub omni_circle: Option<(Point2, f64)>,
     /// Omni frames of that median (a 0.64 s window at 25 fps).
     pub follow_speed_window: usize,
     /// A followed track whose mean velocity over the last `follow_reversal_window` omni frames
@@ -267,6 +273,7 @@ impl Default for PtzLoopConfig {
             mount_height_m: None,
             follow_pedestrian_max_speed_m_s: 7.0,
             vote_speed_ratio: Some(5.0),
+            omni_circle: None,
             follow_speed_window: 16,
             follow_reversal_window: 12,
             follow_reversal_history: 24,
@@ -1047,8 +1054,9 @@ impl<'m> PtzPipeline<'m> {
     }
 
     /// The follow job's steering (module docs): smoothed velocity, held zoom, a command every
-    /// `follow_command_interval_s` to the lead's prediction. `velocity`: known, instead of the
-    /// track's recent steps (an estimate, not a track).
+    /// `follow_command_interval_s` to the lead's prediction; once the track's box reaches the
+    /// omni image circle (`omni_circle`), every lead predicts from the last uncut ground track.
+    /// `velocity`: known, instead of the track's recent steps (an estimate, not a track).
     fn steer_follow(&mut self, t_s: f64, job: Job, tr: &OmniTrack, velocity: Option<Point2>, driver: &mut dyn PtzDriver, size: (f64, f64)) {
         let law = self.follow_law_zoom(tr);
         let w = self.cfg.follow_velocity_window;
@@ -1058,22 +1066,35 @@ impl<'m> PtzPipeline<'m> {
             None => {
                 // A new target: start from the track's velocity and the zoom law (or, with
                 // zoom off, the current zoom).
-                FollowAim { job, velocity, zoom: self.follow_start_zoom(law), last_cmd_s: f64::NEG_INFINITY }
+                FollowAim { job, velocity, zoom: self.follow_start_zoom(law), last_cmd_s: f64::NEG_INFINITY, uncut: None }
             }
         };
-        aim.smooth(velocity, self.cfg.follow_velocity_smoothing);
-        if self.cfg.follow_zoom {
-            aim.zoom = hold_zoom(aim.zoom, law, self.cfg.follow_zoom_hysteresis);
+        // Leaving the omni view: neither the cut blob's motion nor its shrinking box is the object's.
+        let cut = self.cut_by_omni_circle(tr);
+        if !cut {
+            aim.smooth(velocity, self.cfg.follow_velocity_smoothing);
+            if self.cfg.follow_zoom {
+                aim.zoom = hold_zoom(aim.zoom, law, self.cfg.follow_zoom_hysteresis);
+            }
+            aim.uncut = GroundTrack::of(self.lut, &OmniTrack { velocity: aim.velocity, ..*tr }, self.cfg.fps).map(|g| (t_s, g));
         }
         self.follow = Some(aim);
         if t_s - aim.last_cmd_s < self.cfg.follow_command_interval_s - 1e-6 {
             return;
         }
-        let zoom = if self.cfg.follow_zoom { self.acquire_zoom(tr, aim.zoom, size) } else { aim.zoom };
-        let on_ground = match self.cfg.lead {
-            LeadMode::Delay { .. } => self.follow_lead_on_ground(tr, aim.velocity, zoom),
-            _ => None,
+        let zoom = match (cut, self.cfg.follow_zoom) {
+            (false, true) => self.acquire_zoom(tr, aim.zoom, size),
+            _ => aim.zoom,
         };
+        let reckoned = aim.uncut.filter(|_| cut).map(|(t0, g)| GroundTrack { pos: g.at(t_s - t0), ..g });
+        let on_ground = match (self.cfg.lead, reckoned) {
+            (LeadMode::Delay { .. }, Some(g)) => Some(self.follow_lead_on_ground(g)),
+            (LeadMode::Delay { .. }, None) => GroundTrack::of(self.lut, &OmniTrack { velocity: aim.velocity, ..*tr }, self.cfg.fps).map(|g| self.follow_lead_on_ground(g)),
+            (LeadMode::Paper { beta_max }, Some(g)) => Some(direction_of(g.at((1.0 + LeadMode::beta(beta_max, tr.theta_deg)) / self.cfg.fps))),
+            (LeadMode::None, Some(g)) => Some(direction_of(g.pos)),
+            _ => None,
+        }
+        .map(|(pan, tilt)| PtzPose::new(pan, tilt, zoom.clamp(1.0, self.cfg.zoom_max)));
         let pose = on_ground.or_else(|| self.pose_for(self.aim_point(tr, aim.velocity, zoom, true), zoom));
         let Some(pose) = pose.or_else(|| self.pose_for(tr.centroid, zoom)) else { return };
         if self.command(t_s, pose, driver) {
@@ -1083,6 +1104,19 @@ impl<'m> PtzPipeline<'m> {
                 f.last_cmd_s = t_s;
             }
         }
+    }
+
+    /// Whether `tr`'s box reaches the omni image circle (`omni_circle`): the box's extent from
+    /// its centroid outwards along the radius, plus a pixel, lies beyond the circle.
+    fn cut_by_omni_circle(&self, tr: &OmniTrack) -> bool {
+        let Some((centre, radius)) = self.cfg.omni_circle else { return false };
+        let (dx, dy) = (tr.centroid.x - centre.x, tr.centroid.y - centre.y);
+        let r = dx.hypot(dy);
+        if r < 1e-9 {
+            return false;
+        }
+        let half_extent = ((dx / r).abs() * tr.bbox.w + (dy / r).abs() * tr.bbox.h) / 2.0;
+        r + half_extent + 1.0 >= radius
     }
 
     /// The follow zoom law's zoom for `tr` (times `follow_zoom_factor`, within the camera's range).
@@ -1130,9 +1164,8 @@ impl<'m> PtzPipeline<'m> {
     /// paper's one-frame lead can afford — is wrong over the second a long slew takes: near the
     /// omni camera a straight path is a curve in the fisheye image, and the aim ran up to 18°
     /// ahead of a walker, then fell back as the camera closed in, and the camera overshot.
-    /// `None` when the track has no ground point (the caller falls back to [`Self::aim_point`]).
-    fn follow_lead_on_ground(&self, tr: &OmniTrack, velocity: Point2, zoom: f64) -> Option<PtzPose> {
-        let g = GroundTrack::of(self.lut, &OmniTrack { velocity, ..*tr }, self.cfg.fps)?;
+    /// Returns (pan, tilt).
+    fn follow_lead_on_ground(&self, g: GroundTrack) -> (f64, f64) {
         let from = self.pose.unwrap_or(self.cfg.home);
         let (mut pan, mut tilt) = direction_of(g.pos);
         for _ in 0..12 {
@@ -1143,7 +1176,7 @@ impl<'m> PtzPipeline<'m> {
                 break;
             }
         }
-        Some(PtzPose::new(pan, tilt, zoom.clamp(1.0, self.cfg.zoom_max)))
+        (pan, tilt)
     }
 
     /// The follow zoom `wanted`, capped while the camera is still off its target
@@ -1410,6 +1443,9 @@ struct FollowAim {
     velocity: Point2,
     zoom: f64,
     last_cmd_s: f64,
+    /// The target's ground track when its box last lay inside the omni image circle, and when
+    /// (`omni_circle`).
+    uncut: Option<(f64, GroundTrack)>,
 }
 
 impl FollowAim {
@@ -1750,6 +1786,51 @@ mod follow_tests {
         (followed, finished)
     }
 
+    /// A car followed at 2 px/frame towards an omni image circle of radius 160 round the image
+    /// centre; from where its 40 px box reaches the circle (x = 404) the blob is cut: the track's box
+    /// shrinks from the outside and its centroid creeps on at a quarter of the car's speed.
+    /// Returns the last commanded pan and zoom, and the car's LUT pan then.
+    fn follow_to_the_circle(circle: Option<(Point2, f64)>) -> (f64, f64, f64) {
+        let Rig { models, lut, home, clock, mut driver, frame } = rig();
+        let mut cfg = PtzLoopConfig { home, omni_circle: circle, ..Default::default() };
+        cfg.scheduler.target_class = Some(ObjectClass::Car);
+        let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
+        let mut last = None;
+        let mut car_x = 0.0;
+        for k in 0..100u64 {
+            let t = k as f64 / 25.0;
+            clock.set(t);
+            car_x = 300.0 + 2.0 * k as f64;
+            let w_box = 40.0;
+            // The box's right edge stops at the circle; what is left of the blob is inside.
+            let right = (car_x + w_box / 2.0).min(424.0);
+            let left = (car_x - w_box / 2.0).min(right - 2.0);
+            let c = Point2::new(0.5 * (left + right), 240.0);
+            let velocity = Point2::new(if car_x + w_box / 2.0 > 424.0 { 0.5 } else { 2.0 }, 0.0);
+            let track = OmniTrack { bbox: Rect::new(left, 228.0, right - left, 24.0), centroid: c, velocity, ..crate::ptz::scheduler::tests::track(7) };
+            let events = if k == 0 { vec![OmniEvent::Classified { track_id: 7, frame: k, class: Some(ObjectClass::Car), votes: [0, 9, 0, 0] }] } else { Vec::new() };
+            let omni = OmniFrame { frame: k, tracks: vec![track], events };
+            let status = driver.status();
+            ptz.process(t, &omni, &frame, status, &mut driver).unwrap();
+            last = ptz.state().target.or(last);
+        }
+        let p = last.unwrap();
+        (p.pan_deg, p.zoom, lut_pose(Point2::new(car_x, 240.0)).0)
+    }
+
+    #[test]
+    fn a_car_leaving_the_omni_view_is_followed_by_its_last_uncut_motion() {
+        let circle = Some((Point2::new(264.0, 240.0), 160.0));
+        let (pan_cut, zoom_cut, car_pan) = follow_to_the_circle(None);
+        let (pan, zoom, _) = follow_to_the_circle(circle);
+        // The car ends at x = 498 (pan 93.6°); its cut box stopped at 424 (64°), and shrank to
+        // 2 px, for which the zoom law asks 10x.
+        assert!((car_pan - 93.6).abs() < 0.1, "{car_pan}");
+        assert!((pan - car_pan).abs() < 3.0, "dead reckoning keeps the camera on the car: pan {pan} against {car_pan}");
+        assert!(car_pan - pan_cut > 15.0, "the cut track alone leaves it behind: pan {pan_cut}");
+        assert!(zoom_cut > 5.0 && zoom < 2.0, "the zoom is held, not raised for the shrinking box: {zoom} against {zoom_cut}");
+    }
+
     #[test]
     fn a_pedestrian_track_at_car_speed_is_no_longer_followed() {
         let (walked, ended) = follow_track(|_| 1.0);
@@ -1820,7 +1901,7 @@ mod follow_tests {
         assert_eq!(hold_zoom(4.0, 3.3, 0.25), 4.0);
         assert_eq!(hold_zoom(4.0, 5.1, 0.25), 5.1);
         assert_eq!(hold_zoom(4.0, 3.1, 0.25), 3.1);
-        let mut a = FollowAim { job: Job::Idle, velocity: Point2::new(1.0, 0.0), zoom: 1.0, last_cmd_s: 0.0 };
+        let mut a = FollowAim { job: Job::Idle, velocity: Point2::new(1.0, 0.0), zoom: 1.0, last_cmd_s: 0.0, uncut: None };
         a.smooth(Point2::new(2.0, 1.0), 0.25);
         assert_eq!(a.velocity, Point2::new(1.25, 0.25));
         a.smooth(Point2::new(f64::NAN, 0.0), 0.25);
