@@ -1070,7 +1070,7 @@ impl<'m> PtzPipeline<'m> {
             }
         };
         // Leaving the omni view: neither the cut blob's motion nor its shrinking box is the object's.
-        let cut = self.cut_by_omni_circle(tr);
+        let cut = aim.uncut.is_some() && self.cut_by_omni_circle(tr);
         if !cut {
             aim.smooth(velocity, self.cfg.follow_velocity_smoothing);
             if self.cfg.follow_zoom {
@@ -1086,7 +1086,21 @@ impl<'m> PtzPipeline<'m> {
             (false, true) => self.acquire_zoom(tr, aim.zoom, size),
             _ => aim.zoom,
         };
-        let reckoned = aim.uncut.filter(|_| cut).map(|(t0, g)| GroundTrack { pos: g.at(t_s - t0), ..g });
+        // The circle cuts the blob across the radius: its bearing from the camera holds, its
+        // range (the tilt) does not. So the range comes from the last uncut ground track, the
+        // bearing from the track as it is.
+        let measured = GroundTrack::of(self.lut, tr, self.cfg.fps);
+        let reckoned = aim.uncut.filter(|_| cut).map(|(t0, g)| {
+            let p = g.at(t_s - t0);
+            let pos = match measured {
+                Some(m) if m.pos[0].hypot(m.pos[1]) > 1e-9 => {
+                    let k = p[0].hypot(p[1]) / m.pos[0].hypot(m.pos[1]);
+                    [m.pos[0] * k, m.pos[1] * k]
+                }
+                _ => p,
+            };
+            GroundTrack { pos, ..g }
+        });
         let on_ground = match (self.cfg.lead, reckoned) {
             (LeadMode::Delay { .. }, Some(g)) => Some(self.follow_lead_on_ground(g)),
             (LeadMode::Delay { .. }, None) => GroundTrack::of(self.lut, &OmniTrack { velocity: aim.velocity, ..*tr }, self.cfg.fps).map(|g| self.follow_lead_on_ground(g)),
@@ -1786,28 +1800,27 @@ mod follow_tests {
         (followed, finished)
     }
 
-    /// A car followed at 2 px/frame towards an omni image circle of radius 160 round the image
-    /// centre; from where its 40 px box reaches the circle (x = 404) the blob is cut: the track's box
-    /// shrinks from the outside and its centroid creeps on at a quarter of the car's speed.
-    /// Returns the last commanded pan and zoom, and the car's LUT pan then.
+    /// A car followed at 2 px/frame straight out from the centre of an omni image circle of
+    /// radius 160 (along +y: the test LUT's tilt); from where its 24 px tall box reaches the
+    /// circle (y = 388) the blob is cut: the box shrinks from the outside and its centroid
+    /// creeps on at a quarter of the car's speed. Returns the last commanded tilt and zoom, and
+    /// the car's LUT tilt then.
     fn follow_to_the_circle(circle: Option<(Point2, f64)>) -> (f64, f64, f64) {
         let Rig { models, lut, home, clock, mut driver, frame } = rig();
         let mut cfg = PtzLoopConfig { home, omni_circle: circle, ..Default::default() };
         cfg.scheduler.target_class = Some(ObjectClass::Car);
         let mut ptz = PtzPipeline::new(cfg, &lut, &models).unwrap();
-        let mut last = None;
-        let mut car_x = 0.0;
-        for k in 0..100u64 {
+        let (mut last, mut car_y) = (None, 0.0);
+        for k in 0..70u64 {
             let t = k as f64 / 25.0;
             clock.set(t);
-            car_x = 300.0 + 2.0 * k as f64;
-            let w_box = 40.0;
-            // The box's right edge stops at the circle; what is left of the blob is inside.
-            let right = (car_x + w_box / 2.0).min(424.0);
-            let left = (car_x - w_box / 2.0).min(right - 2.0);
-            let c = Point2::new(0.5 * (left + right), 240.0);
-            let velocity = Point2::new(if car_x + w_box / 2.0 > 424.0 { 0.5 } else { 2.0 }, 0.0);
-            let track = OmniTrack { bbox: Rect::new(left, 228.0, right - left, 24.0), centroid: c, velocity, ..crate::ptz::scheduler::tests::track(7) };
+            car_y = 300.0 + 2.0 * k as f64;
+            let h_box = 24.0;
+            let bottom = (car_y + h_box / 2.0).min(400.0);
+            let top = (car_y - h_box / 2.0).min(bottom - 2.0);
+            let c = Point2::new(264.0, 0.5 * (top + bottom));
+            let velocity = Point2::new(0.0, if car_y + h_box / 2.0 > 400.0 { 0.5 } else { 2.0 });
+            let track = OmniTrack { bbox: Rect::new(244.0, top, 40.0, bottom - top), centroid: c, velocity, ..crate::ptz::scheduler::tests::track(7) };
             let events = if k == 0 { vec![OmniEvent::Classified { track_id: 7, frame: k, class: Some(ObjectClass::Car), votes: [0, 9, 0, 0] }] } else { Vec::new() };
             let omni = OmniFrame { frame: k, tracks: vec![track], events };
             let status = driver.status();
@@ -1815,19 +1828,20 @@ mod follow_tests {
             last = ptz.state().target.or(last);
         }
         let p = last.unwrap();
-        (p.pan_deg, p.zoom, lut_pose(Point2::new(car_x, 240.0)).0)
+        (p.tilt_deg, p.zoom, lut_pose(Point2::new(264.0, car_y)).1)
     }
 
     #[test]
     fn a_car_leaving_the_omni_view_is_followed_by_its_last_uncut_motion() {
         let circle = Some((Point2::new(264.0, 240.0), 160.0));
-        let (pan_cut, zoom_cut, car_pan) = follow_to_the_circle(None);
-        let (pan, zoom, _) = follow_to_the_circle(circle);
-        // The car ends at x = 498 (pan 93.6°); its cut box stopped at 424 (64°), and shrank to
-        // 2 px, for which the zoom law asks 10x.
-        assert!((car_pan - 93.6).abs() < 0.1, "{car_pan}");
-        assert!((pan - car_pan).abs() < 3.0, "dead reckoning keeps the camera on the car: pan {pan} against {car_pan}");
-        assert!(car_pan - pan_cut > 15.0, "the cut track alone leaves it behind: pan {pan_cut}");
+        let (tilt_cut, zoom_cut, car_tilt) = follow_to_the_circle(None);
+        let (tilt, zoom, _) = follow_to_the_circle(circle);
+        // The car ends at y = 438 (tilt -49.8°); its cut box stopped at 400 (-46°), and shrank
+        // to 2 px, for which the zoom law asks 10x.
+        assert!((car_tilt + 49.8).abs() < 0.1, "{car_tilt}");
+        // (The command leads the car by the lead's horizon, about 1° at its 5 °/s.)
+        assert!((tilt - car_tilt).abs() < 2.0, "dead reckoning keeps the camera on the car: tilt {tilt} against {car_tilt}");
+        assert!(tilt_cut - car_tilt > 3.0, "the cut track alone leaves it behind: tilt {tilt_cut}");
         assert!(zoom_cut > 5.0 && zoom < 2.0, "the zoom is held, not raised for the shrinking box: {zoom} against {zoom_cut}");
     }
 
