@@ -183,8 +183,9 @@ pub struct PtzLoopConfig {
     /// The omni camera's image circle (centre, radius in omni pixels), when it is known. A
     /// followed track whose box reaches it is leaving the omni view: its blob is cut by the
     /// circle, so its centroid slides along the edge and its box shrinks while the object drives
-    /// on. The follow then steers by the track's last uncut ground position and velocity (dead
-    /// reckoning) and holds its zoom. `None`: no such check (the track as it is).
+    /// on. The follow then takes the target's range from its last uncut ground track (dead
+    /// reckoning) and its bearing from the cut track, and holds its zoom. `None`: no such check
+    /// (the track as it is).
     pub omni_circle: Option<(Point2, f64)>,
     /// Omni frames of that median (a 0.64 s window at 25 fps).
     pub follow_speed_window: usize,
