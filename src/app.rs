@@ -222,8 +222,11 @@ impl App {
             },
             zoom_max: driver.limits().zoom_max,
             vote_speed_ratio: cfg.ptz.vote_speed_ratio,
-            // A real omni camera's image circle is not configured: its follows take the track as it is.
-            omni_circle: (o.source.spec == SourceSpec::Sim).then(|| (omni_sim.omni_camera().center, omni_sim.omni_camera().circle_radius_px())),
+            // A real omni camera's image circle only when configured (else follows take the track as it is).
+            omni_circle: match o.source.spec {
+                SourceSpec::Sim => Some((omni_sim.omni_camera().center, omni_sim.omni_camera().circle_radius_px())),
+                _ => o.circle_radius_px.map(|r| (omni_cfg.center, r)),
+            },
             home: cfg.ptz.home.unwrap_or(ptz_sim.ptz_home()),
             ..Default::default()
         };
@@ -279,7 +282,7 @@ impl App {
             center: omni_cfg.center,
             road_normal_deg: omni_cfg.road_normal_deg,
             region_half_deg: omni_cfg.region_half_deg,
-            circle_radius_px: if is_sim { omni_sim.omni_camera().circle_radius_px() } else { omni_w.min(omni_h) as f64 / 2.0 },
+            circle_radius_px: if is_sim { omni_sim.omni_camera().circle_radius_px() } else { o.circle_radius_px.unwrap_or(omni_w.min(omni_h) as f64 / 2.0) },
         };
         // The simulated site's camera, or a file / network camera (resized to the omni size).
         let omni_source: Box<dyn FrameSource> = if is_sim {

@@ -38,6 +38,7 @@
 //! loop = true                  # files: start again at the end
 //! stall_timeout_s = 5.0        # cameras: no frame this long = down, reconnect
 //! resize = "fit"               # frames of another size: "fit" (letterbox), "stretch", "reject"
+//! circle_radius_px = 226.7     # the fisheye's image circle (follows of objects leaving the view)
 //! colour = false               # background subtraction in colour (better masks, ~3.5x its time;
 //!                              # needs a kNN model trained with `make model ABL=site-colour`)
 //! [omni.reconnect]
@@ -202,6 +203,9 @@ pub struct RawOmni {
     pub road_normal_deg: Option<f64>,
     /// The classification region is |θ| ≤ this (degrees).
     pub region_half_deg: Option<f64>,
+    /// Radius of the fisheye's image circle round its centre (px): a followed object whose box
+    /// reaches it is leaving the omni view (`PtzLoopConfig::omni_circle`).
+    pub circle_radius_px: Option<f64>,
     /// Background subtraction on colour frames (`AblParams::site_colour`).
     pub colour: Option<bool>,
 }
@@ -377,6 +381,8 @@ pub struct OmniSiteConfig {
     pub center: Option<Point2>,
     pub road_normal_deg: Option<f64>,
     pub region_half_deg: Option<f64>,
+    /// `None`: not known (the simulated site's is).
+    pub circle_radius_px: Option<f64>,
     /// Background subtraction on colour frames (default: grey).
     pub colour: bool,
 }
@@ -597,6 +603,9 @@ fn omni(o: RawOmni) -> Result<OmniSiteConfig, ConfigError> {
     if let Some(r) = o.region_half_deg.filter(|r| !(r.is_finite() && *r > 0.0 && *r <= 180.0)) {
         return Err(invalid("omni.region_half_deg", format!("{r} must be in (0, 180]")));
     }
+    if let Some(r) = o.circle_radius_px.filter(|r| !(r.is_finite() && *r > 0.0)) {
+        return Err(invalid("omni.circle_radius_px", format!("{r} must be a positive number of pixels")));
+    }
     Ok(OmniSiteConfig {
         source: SourceSettings {
             spec,
@@ -609,6 +618,7 @@ fn omni(o: RawOmni) -> Result<OmniSiteConfig, ConfigError> {
         center,
         road_normal_deg: o.road_normal_deg,
         region_half_deg: o.region_half_deg,
+        circle_radius_px: o.circle_radius_px,
         colour: o.colour.unwrap_or(false),
     })
 }
@@ -691,6 +701,8 @@ mod tests {
         let c = parse("[omni]\nsource = \"rtsp://cam/s\"\nwidth = 640\nheight = 480\nregion_half_deg = 45").unwrap();
         assert_eq!(c.omni.size, Some((640, 480)));
         assert_eq!(c.omni.region_half_deg, Some(45.0));
+        assert_eq!(c.omni.circle_radius_px, None);
+        assert_eq!(parse("[omni]\ncircle_radius_px = 230").unwrap().omni.circle_radius_px, Some(230.0));
         assert!(!c.omni.colour, "grey unless asked");
         assert_eq!(c.ptz.scheduler.follow_turn_handover_s, 0.0, "off unless asked");
         assert_eq!(parse("[ptz]\nfollow_turn_handover_s = 0.5").unwrap().ptz.scheduler.follow_turn_handover_s, 0.5);
@@ -710,6 +722,7 @@ mod tests {
             ("[omni]\nwidth = 640", "omni.width"),
             ("[omni]\nwidth = 640\nheight = 480", "omni.width"),
             ("[omni]\nregion_half_deg = 0", "omni.region_half_deg"),
+            ("[omni]\ncircle_radius_px = -5", "omni.circle_radius_px"),
             ("[ptz]\nmount_height_m = -1.0", "ptz.mount_height_m"),
             ("[ptz]\nfollow_turn_handover_s = -0.5", "follow_turn_handover_s"),
             ("[ptz]\nfollow_standby_s = -1", "follow_standby_s"),
