@@ -1087,26 +1087,15 @@ impl<'m> PtzPipeline<'m> {
             (false, true) => self.acquire_zoom(tr, aim.zoom, size),
             _ => aim.zoom,
         };
-        // The circle cuts the blob across the radius: its bearing from the camera holds, its
-        // range (the tilt) does not. So the range comes from the last uncut ground track, the
-        // bearing from the track as it is.
-        let measured = GroundTrack::of(self.lut, tr, self.cfg.fps);
-        let reckoned = aim.uncut.filter(|_| cut).map(|(t0, g)| {
-            let p = g.at(t_s - t0);
-            let pos = match measured {
-                Some(m) if m.pos[0].hypot(m.pos[1]) > 1e-9 => {
-                    let k = p[0].hypot(p[1]) / m.pos[0].hypot(m.pos[1]);
-                    [m.pos[0] * k, m.pos[1] * k]
-                }
-                _ => p,
-            };
-            GroundTrack { pos, ..g }
-        });
-        let on_ground = match (self.cfg.lead, reckoned) {
+        // The target on the ground now: as tracked, or, cut, reckoned.
+        let ground = match aim.uncut {
+            Some((t0, g)) if cut => Some(self.reckon_cut_track(tr, g, t_s - t0)),
+            uncut => uncut.map(|(_, g)| g),
+        };
+        let on_ground = match (self.cfg.lead, ground) {
             (LeadMode::Delay { .. }, Some(g)) => Some(self.follow_lead_on_ground(g)),
-            (LeadMode::Delay { .. }, None) => GroundTrack::of(self.lut, &OmniTrack { velocity: aim.velocity, ..*tr }, self.cfg.fps).map(|g| self.follow_lead_on_ground(g)),
-            (LeadMode::Paper { beta_max }, Some(g)) => Some(direction_of(g.at((1.0 + LeadMode::beta(beta_max, tr.theta_deg)) / self.cfg.fps))),
-            (LeadMode::None, Some(g)) => Some(direction_of(g.pos)),
+            (LeadMode::Paper { beta_max }, Some(g)) if cut => Some(direction_of(g.at((1.0 + LeadMode::beta(beta_max, tr.theta_deg)) / self.cfg.fps))),
+            (LeadMode::None, Some(g)) if cut => Some(direction_of(g.pos)),
             _ => None,
         }
         .map(|(pan, tilt)| PtzPose::new(pan, tilt, zoom.clamp(1.0, self.cfg.zoom_max)));
@@ -1119,6 +1108,22 @@ impl<'m> PtzPipeline<'m> {
                 f.last_cmd_s = t_s;
             }
         }
+    }
+
+    /// Where a track cut by the omni image circle is `dt_s` after its last uncut ground track
+    /// `g`: the circle cuts the blob across the radius, so the cut track's bearing from the
+    /// camera holds and its range (the tilt) does not. The range is reckoned from `g`, the
+    /// bearing taken from the track; the velocity is `g`'s.
+    fn reckon_cut_track(&self, tr: &OmniTrack, g: GroundTrack, dt_s: f64) -> GroundTrack {
+        let p = g.at(dt_s);
+        let pos = match GroundTrack::of(self.lut, tr, self.cfg.fps) {
+            Some(m) if m.pos[0].hypot(m.pos[1]) > 1e-9 => {
+                let k = p[0].hypot(p[1]) / m.pos[0].hypot(m.pos[1]);
+                [m.pos[0] * k, m.pos[1] * k]
+            }
+            _ => p,
+        };
+        GroundTrack { pos, ..g }
     }
 
     /// Whether `tr`'s box reaches the omni image circle (`omni_circle`): the box's extent from
