@@ -7,7 +7,8 @@
 //! `tracker.split_off` / `tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX` / `tracker.merge_off` /
 //! `tracker.merge=ONSET,GAP,SIZE,SPEED` / `tracker.merge_frames=N` / `tracker.split_speed_ratio=R` / `tracker.split_speed_up_ratio=R` / `tracker.max_misses=N` /
 //! `abl.colour` omni switches, anything else a scenario key; `KNN=FILE` in the environment for a
-//! kNN model trained for another background model).
+//! kNN model trained for another background model; `DUMP=TRACK:DIR` writes every PTZ frame with
+//! a vote for that track, the voting blob and the true boxes drawn on it).
 
 use hybridcam::classify::knn::KnnModel;
 use hybridcam::classify::svm::PtzClassifier;
@@ -146,14 +147,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 let mut img = frame.clone();
                 let mut rect = |b: hybridcam::geom::Rect, c: [u8; 3]| {
-                    let (x0, y0) = (b.x.max(0.0) as usize, b.y.max(0.0) as usize);
-                    let (x1, y1) = ((b.right() as usize).min(img.width - 1), (b.bottom() as usize).min(img.height - 1));
+                    let (x1, y1) = ((b.right().max(0.0) as usize).min(img.width - 1), (b.bottom().max(0.0) as usize).min(img.height - 1));
+                    let (x0, y0) = ((b.x.max(0.0) as usize).min(x1), (b.y.max(0.0) as usize).min(y1));
                     for x in x0..=x1 {
-                        img.set(x, y0.min(img.height - 1), c);
+                        img.set(x, y0, c);
                         img.set(x, y1, c);
                     }
                     for y in y0..=y1 {
-                        img.set(x0.min(img.width - 1), y, c);
+                        img.set(x0, y, c);
                         img.set(x1, y, c);
                     }
                 };

@@ -46,6 +46,8 @@
 //! class is final only when the track leaves the region. Once that answer is published
 //! ([`PtzEvent::PtzClassified`] with an omni class, or [`PtzEvent::HybridDecided`]) its tally
 //! is kept as published ([`PtzPipeline::answer_votes`]): the evaluation scores what was said.
+//! A decided track whose ground speed then changes fivefold has gone over to another object: its
+//! later votes do not count ([`crate::ptz::identity_watch`], [`PtzEvent::VotesStopped`]).
 //!
 //! Driver errors never stop the loop: they are recorded in the state and as events, and the
 //! command is retried on a later frame.
@@ -454,7 +456,8 @@ pub struct PtzOutput {
     pub events: Vec<PtzEvent>,
     /// This frame was still, past warm-up, and its largest blob was classified.
     pub classified: Option<(Rect, crate::classify::svm::PtzAnswer)>,
-    /// Every blob that voted this frame and the track it voted for (the job's and those in passing).
+    /// Every blob matched to a track this frame, to vote for it (the job's and those in
+    /// passing); `counted` says whether it did.
     pub votes_cast: Vec<CastVote>,
 }
 
