@@ -146,18 +146,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     return Ok(());
                 }
                 let mut img = frame.clone();
-                let mut rect = |b: hybridcam::geom::Rect, c: [u8; 3]| {
-                    let (x1, y1) = ((b.right().max(0.0) as usize).min(img.width - 1), (b.bottom().max(0.0) as usize).min(img.height - 1));
-                    let (x0, y0) = ((b.x.max(0.0) as usize).min(x1), (b.y.max(0.0) as usize).min(y1));
-                    for x in x0..=x1 {
-                        img.set(x, y0, c);
-                        img.set(x, y1, c);
-                    }
-                    for y in y0..=y1 {
-                        img.set(x0, y, c);
-                        img.set(x1, y, c);
-                    }
-                };
+                let mut rect = |b, c| hybridcam::sim::render::draw_rect(&mut img, b, c);
                 for o in &sim.truth().objects {
                     if let Some(b) = o.ptz_bbox {
                         rect(b, [0, 0, 255]);
@@ -167,7 +156,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     rect(v.bbox, if v.counted { [0, 255, 0] } else { [255, 0, 0] });
                 }
                 n += 1;
-                let _ = hybridcam::video::write_bgr(Path::new(&format!("{dir}/{n:04}.png")), &img);
+                if let Err(e) = hybridcam::video::write_bgr(Path::new(&format!("{dir}/{n:04}.png")), &img) {
+                    eprintln!("DUMP: {e}");
+                }
                 Ok(())
             })?
         }

@@ -226,9 +226,13 @@ fn class_colour(c: ObjectClass) -> [u8; 3] {
     }
 }
 
-fn draw_rect(img: &mut BgrImage, r: crate::geom::Rect, colour: [u8; 3]) {
-    let (x0, y0) = (r.x.max(0.0) as usize, r.y.max(0.0) as usize);
-    let (x1, y1) = ((r.right() as usize).min(img.width - 1), (r.bottom() as usize).min(img.height - 1));
+/// Draws the outline of `r`, clipped to the image (for diagnostic pictures).
+pub fn draw_rect(img: &mut BgrImage, r: crate::geom::Rect, colour: [u8; 3]) {
+    if img.width == 0 || img.height == 0 {
+        return;
+    }
+    let (x1, y1) = ((r.right().max(0.0) as usize).min(img.width - 1), (r.bottom().max(0.0) as usize).min(img.height - 1));
+    let (x0, y0) = ((r.x.max(0.0) as usize).min(x1), (r.y.max(0.0) as usize).min(y1));
     for x in x0..=x1 {
         img.set(x, y0, colour);
         img.set(x, y1, colour);
