@@ -8,7 +8,9 @@
 //! `tracker.merge=ONSET,GAP,SIZE,SPEED` / `tracker.merge_frames=N` / `tracker.split_speed_ratio=R` / `tracker.split_speed_up_ratio=R` / `tracker.max_misses=N` /
 //! `abl.colour` omni switches, anything else a scenario key; `KNN=FILE` in the environment for a
 //! kNN model trained for another background model; `DUMP=TRACK:DIR` writes every PTZ frame with
-//! a vote for that track, the voting blob and the true boxes drawn on it).
+//! a vote for that track, the voting blob, every foreground blob and the true boxes drawn on it,
+//! named by frame number and time; `DUMPT=T0:T1` with it also writes every frame between T0 and
+//! T1 s, voted or not).
 
 use hybridcam::classify::knn::KnnModel;
 use hybridcam::classify::svm::PtzClassifier;
@@ -133,16 +135,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             },
         }
     }
-    // DUMP=TRACK:DIR writes every PTZ frame with a vote for that track (voting blob in green,
-    // true boxes in red), to look at what the loop voted on.
+    // DUMP=TRACK:DIR writes every PTZ frame with a vote for that track (voting blob in green, or
+    // blue when not counted; foreground blobs in cyan; true boxes in red), to look at what the
+    // loop voted on.
     let dump = std::env::var("DUMP").ok().and_then(|d| d.split_once(':').map(|(t, dir)| (t.parse::<u64>(), dir.to_string())));
+    // DUMPT=T0:T1 also writes every PTZ frame between T0 and T1 s (with DUMP).
+    let window = std::env::var("DUMPT").ok().and_then(|w| w.split_once(':').and_then(|(a, b)| Some((a.parse::<f64>().ok()?, b.parse::<f64>().ok()?))));
     let r = match dump {
         Some((Ok(track), dir)) => {
             std::fs::create_dir_all(&dir)?;
             let mut n = 0u32;
-            hybridcam::lockstep::hybrid_eval::evaluate_hybrid_with(sc, &knn, Some(omni), &lut, &models, &p, |_, _| {}, |sim, frame, out| {
+            hybridcam::lockstep::hybrid_eval::evaluate_hybrid_with(sc, &knn, Some(omni), &lut, &models, &p, |_, _| {}, |sim, frame, out, blobs| {
                 let votes: Vec<_> = out.votes_cast.iter().filter(|v| v.track_id == track).collect();
-                if votes.is_empty() {
+                let in_window = window.is_some_and(|(a, b)| (a..=b).contains(&sim.time_s()));
+                if votes.is_empty() && !in_window {
                     return Ok(());
                 }
                 let mut img = frame.clone();
@@ -152,11 +158,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         rect(b, [0, 0, 255]);
                     }
                 }
+                for b in blobs {
+                    rect(b.bbox, [255, 255, 0]);
+                }
                 for v in &votes {
                     rect(v.bbox, if v.counted { [0, 255, 0] } else { [255, 0, 0] });
                 }
                 n += 1;
-                if let Err(e) = hybridcam::video::write_bgr(Path::new(&format!("{dir}/{n:04}.png")), &img) {
+                if let Err(e) = hybridcam::video::write_bgr(Path::new(&format!("{dir}/{n:04}_{:.2}.png", sim.time_s())), &img) {
                     eprintln!("DUMP: {e}");
                 }
                 Ok(())

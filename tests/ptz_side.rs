@@ -250,7 +250,7 @@ mod hybrid {
         };
         // What the loop published per track: the hybrid answer, and the tally with it.
         let mut published: BTreeMap<u64, (Option<ObjectClass>, u32)> = BTreeMap::new();
-        let r = evaluate_hybrid_with(sc, &knn, None, &lut, &models, &params, |_, _| {}, |_, _, out| {
+        let r = evaluate_hybrid_with(sc, &knn, None, &lut, &models, &params, |_, _| {}, |_, _, out, _| {
             for e in &out.events {
                 match e {
                     PtzEvent::PtzClassified { track_id, hybrid: Some(h), votes, .. } => {

@@ -170,10 +170,24 @@ pub struct PtzDiagnosis {
     /// Per vote cast after the omni class was decided: the track's speed ratio then and where
     /// the blob was (1 this object, -1 another, 0 neither).
     pub speed_ratios: Vec<(f64, i8)>,
+    /// Every counted vote, for looking at what the SVMs saw.
+    pub vote_log: Vec<LoggedVote>,
     /// Zoom of the job's first still frame, and the tallest and widest the object's true box
     /// (clipped to the frame) was over the still frames: a box as tall as the frame is cut off.
     pub still_zoom: Option<f64>,
     pub max_box_px: (f64, f64),
+}
+
+/// One counted vote of [`PtzDiagnosis::vote_log`].
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct LoggedVote {
+    /// Where the blob was, as in [`PtzDiagnosis::speed_ratios`].
+    pub place: i8,
+    /// Decision values of the pedestrian/motorcycle and the car/van SVM (> 0: pedestrian, van).
+    pub decisions: [f64; 2],
+    pub bbox: Rect,
+    /// The PTZ's true pose then: pan, tilt (degrees), zoom.
+    pub pose: [f64; 3],
 }
 
 /// Per object: the three answers.
@@ -271,12 +285,12 @@ pub fn evaluate_hybrid(
     params: &HybridEvalParams,
     progress: impl FnMut(u64, u64),
 ) -> Result<HybridEvalReport, LockstepError> {
-    evaluate_hybrid_with(scenario, knn, omni, lut, models, params, progress, |_, _, _| Ok(()))
+    evaluate_hybrid_with(scenario, knn, omni, lut, models, params, progress, |_, _, _, _| Ok(()))
 }
 
-/// [`evaluate_hybrid`], calling `each_frame(sim, ptz_frame, ptz_output)` after the PTZ loop
-/// processed each frame, so the blobs the loop classified can be looked at against the truth
-/// (the loop's own training crops, [`super::ptz_dataset::write_loop_dataset`]).
+/// [`evaluate_hybrid`], calling `each_frame(sim, ptz_frame, ptz_output, foreground_blobs)` after
+/// the PTZ loop processed each frame, so the blobs the loop found and classified can be looked at
+/// against the truth (the loop's own training crops, [`super::ptz_dataset::write_loop_dataset`]).
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate_hybrid_with(
     scenario: Scenario,
@@ -286,7 +300,7 @@ pub fn evaluate_hybrid_with(
     models: &PtzClassifier,
     params: &HybridEvalParams,
     progress: impl FnMut(u64, u64),
-    mut each_frame: impl FnMut(&Simulator, &BgrImage, &crate::ptz::pipeline::PtzOutput) -> Result<(), LockstepError>,
+    mut each_frame: impl FnMut(&Simulator, &BgrImage, &crate::ptz::pipeline::PtzOutput, &[crate::ptz::foreground::PtzBlob]) -> Result<(), LockstepError>,
 ) -> Result<HybridEvalReport, LockstepError> {
     let sim = Simulator::new(scenario)?;
     let s = sim.scenario();
@@ -346,7 +360,7 @@ pub fn evaluate_hybrid_with(
             best.map(|b| b.0)
         };
         diag.frame(&out, ptz.scheduler().job(), moving, sim, pw, ph, &predicted, &omni_object);
-        each_frame(sim, &frame, &out)?;
+        each_frame(sim, &frame, &out, ptz.blobs())?;
         if let Job::Follow { track_id, since_s, origin_track_id } = ptz.scheduler().job() {
             let truth = sim.truth();
             let boxes = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b))).collect();
@@ -444,8 +458,9 @@ type BlobMatch = (f64, Option<(u64, f64, f64)>);
 /// One still frame: every object's true centre projected into the PTZ frame (id, pixel).
 type Centres = Vec<(u64, (f64, f64))>;
 /// One vote: the best-matching object (IoU ≥ 0.3) of the voting blob, the object the track's
-/// omni box overlapped most then, the track's speed ratio and whether the vote counted.
-type VoteMatch = (Option<u64>, Option<u64>, Option<f64>, bool);
+/// omni box overlapped most then, the track's speed ratio, whether the vote counted, the two
+/// SVMs' decision values and the blob.
+type VoteMatch = (Option<u64>, Option<u64>, Option<f64>, bool, Option<[f64; 2]>, Rect, [f64; 3]);
 
 /// What the PTZ saw per classify job, kept until the track → object match is known.
 #[derive(Default)]
@@ -490,7 +505,7 @@ impl Diagnoser {
         d.first_still_px = cs.and_then(|c| c.first()).and_then(px_of);
         d.last_still_px = cs.and_then(|c| c.last()).and_then(px_of);
         d.still_zoom = self.zooms.get(&track).copied();
-        for (m, on, ratio, counted) in self.votes.get(&track).into_iter().flatten() {
+        for (m, on, ratio, counted, dec, b, pose) in self.votes.get(&track).into_iter().flatten() {
             let place = match m {
                 Some(id) if *id == object => 1,
                 Some(_) => -1,
@@ -498,6 +513,9 @@ impl Diagnoser {
             };
             if let Some(r) = ratio {
                 d.speed_ratios.push((*r, place));
+            }
+            if let Some(decisions) = *dec {
+                d.vote_log.push(LoggedVote { place, decisions, bbox: *b, pose: *pose });
             }
             if !counted {
                 match place {
@@ -553,9 +571,10 @@ impl Diagnoser {
         }
         if !out.votes_cast.is_empty() {
             let truth = sim.truth();
+            let pose = truth.ptz_pose.map_or([f64::NAN; 3], |p| [p.pan_deg, p.tilt_deg, p.zoom]);
             for v in &out.votes_cast {
                 let best = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b.iou(&v.bbox)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1));
-                self.votes.entry(v.track_id).or_default().push((best.map(|b| b.0), omni_object(v.track_id), v.speed_ratio, v.counted));
+                self.votes.entry(v.track_id).or_default().push((best.map(|b| b.0), omni_object(v.track_id), v.speed_ratio, v.counted, v.decisions, v.bbox, pose));
             }
         }
         let Job::Classify { track_id, .. } = job else { return };

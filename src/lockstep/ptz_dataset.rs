@@ -201,7 +201,7 @@ pub fn write_loop_dataset(
     std::fs::create_dir_all(out).map_err(|e| output_error(out, e))?;
     let mut sink = CropSink::new(out, format!("l{}", scenario.seed));
     let mut matched: std::collections::HashMap<u64, u32> = std::collections::HashMap::new();
-    evaluate_hybrid_with(scenario, knn, None, lut, models, params, progress, |sim, frame, ptz_out| {
+    evaluate_hybrid_with(scenario, knn, None, lut, models, params, progress, |sim, frame, ptz_out, _| {
         if ptz_out.votes_cast.is_empty() {
             return Ok(());
         }

@@ -471,6 +471,9 @@ pub struct CastVote {
     pub speed_ratio: Option<f64>,
     /// Whether the vote was counted (not once the track is doubted, `vote_speed_ratio`).
     pub counted: bool,
+    /// Decision values of the pedestrian/motorcycle and the car/van SVM (> 0: the route's
+    /// positive class), when counted.
+    pub decisions: Option<[f64; 2]>,
 }
 
 /// The PTZ loop (module docs).
@@ -926,14 +929,15 @@ impl<'m> PtzPipeline<'m> {
     fn classify_blob(&mut self, frame: &BgrImage, bbox: Rect, track_id: u64) -> Result<Option<crate::classify::svm::PtzAnswer>, PtzLoopError> {
         let speed_ratio = self.identity.ratio(track_id);
         let counted = !self.identity.doubted(track_id);
-        self.out.votes_cast.push(CastVote { track_id, bbox, speed_ratio, counted });
         if !counted {
+            self.out.votes_cast.push(CastVote { track_id, bbox, speed_ratio, counted, decisions: None });
             return Ok(None);
         }
         let hw = bbox.h / bbox.w.max(1e-9);
         let route = self.models.decider.route(hw);
-        let pm = self.models.pedestrian_motorcycle.predict(&self.ex.extract_bgr(PtzRoute::PedestrianMotorcycle, frame, bbox)?)?.0;
-        let cvan = self.models.car_van.predict(&self.ex.extract_bgr(PtzRoute::CarVan, frame, bbox)?)?.0;
+        let (pm, pm_d) = self.models.pedestrian_motorcycle.predict(&self.ex.extract_bgr(PtzRoute::PedestrianMotorcycle, frame, bbox)?)?;
+        let (cvan, cv_d) = self.models.car_van.predict(&self.ex.extract_bgr(PtzRoute::CarVan, frame, bbox)?)?;
+        self.out.votes_cast.push(CastVote { track_id, bbox, speed_ratio, counted, decisions: Some([pm_d, cv_d]) });
         let ptz_only = if route == PtzRoute::CarVan { cvan } else { pm };
         let omni = self.omni_class.get(&track_id).copied();
         let hybrid_route = omni.map(PtzRoute::for_class);
