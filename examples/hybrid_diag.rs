@@ -140,7 +140,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // loop voted on.
     let dump = std::env::var("DUMP").ok().and_then(|d| d.split_once(':').map(|(t, dir)| (t.parse::<u64>(), dir.to_string())));
     // DUMPT=T0:T1 also writes every PTZ frame between T0 and T1 s (with DUMP).
-    let window = std::env::var("DUMPT").ok().and_then(|w| w.split_once(':').and_then(|(a, b)| Some((a.parse::<f64>().ok()?, b.parse::<f64>().ok()?))));
+    let window = match std::env::var("DUMPT") {
+        Ok(w) => Some(w.split_once(':').and_then(|(a, b)| Some((a.parse::<f64>().ok()?, b.parse::<f64>().ok()?))).ok_or(format!("DUMPT={w}: want T0:T1 in seconds"))?),
+        Err(_) => None,
+    };
     let r = match dump {
         Some((Ok(track), dir)) => {
             std::fs::create_dir_all(&dir)?;
