@@ -43,6 +43,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "follow_early_votes" => c.scheduler.follow_early_votes = v.parse()?,
         "follow_nearest_first" => c.scheduler.follow_nearest_first = v.parse()?,
         "follow_handover_s" => c.scheduler.follow_handover_s = f()?,
+        "follow_handover_min_cos" => c.scheduler.follow_handover_min_cos = f()?,
         "split_successor_jobs" => c.scheduler.split_successor_jobs = serde_json::from_value(serde_json::Value::String(v.into()))?,
         "follow_handover_radius_px" => c.scheduler.follow_handover_radius_px = f()?,
         "follow_turn_handover_s" => c.scheduler.follow_turn_handover_s = f()?,

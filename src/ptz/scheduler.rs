@@ -101,6 +101,12 @@ pub struct SchedulerConfig {
     /// A successor must be a matched, confirmed track within this distance of where the lost
     /// track would be now (its last matched position moved on by its velocity), omni px.
     pub follow_handover_radius_px: f64,
+    /// A successor must not move against the lost track: when both move at least
+    /// [`HANDOVER_MIN_SPEED_PX`], the cosine between their velocities is at least this (−1:
+    /// any way). Two walkers meeting on the sidewalk are one blob for a while, and the track
+    /// that comes out of it where the lost one would be is as often the other walker, walking
+    /// the other way (seed 219: an 18 s follow of the wrong walker).
+    pub follow_handover_min_cos: f64,
     /// Classify jobs for a track the omni tracker started when it split a track at a turn or at
     /// a merge's exit (`TrackerConfig::split_on_reversal`, `split_on_merge_exit`; the second
     /// only after the region). Its object entered the region under another track
@@ -180,6 +186,7 @@ impl Default for SchedulerConfig {
             follow_nearest_first: true,
             follow_handover_s: 0.5,
             follow_handover_radius_px: 20.0,
+            follow_handover_min_cos: 0.0,
             split_successor_jobs: SplitSuccessorJobs::Skip,
             follow_turn_handover_s: 0.0,
             classify_order: ClassifyOrder::Oldest,
@@ -216,6 +223,9 @@ impl SchedulerConfig {
         }
         if !(self.follow_handover_radius_px.is_finite() && self.follow_handover_radius_px > 0.0) {
             return bad("follow_handover_radius_px", "must be > 0");
+        }
+        if !(self.follow_handover_min_cos.is_finite() && (-1.0..=1.0).contains(&self.follow_handover_min_cos)) {
+            return bad("follow_handover_min_cos", "must be in [-1, 1]");
         }
         if self.classify_max_queue == 0 {
             return bad("classify_max_queue", "must be ≥ 1");
@@ -343,6 +353,9 @@ const TURN: HeadingCheck = HeadingCheck::ROAD;
 const TURN_SUCCESSOR_MIN_COS: f64 = 0.5;
 /// … at between these multiples of the walker's speed before the turn.
 const TURN_SUCCESSOR_SPEED_RATIO: (f64, f64) = (0.5, 2.0);
+/// Below this speed (omni px per frame) a track's heading is noise, and
+/// `follow_handover_min_cos` does not judge it (a walker far out in the fisheye moves ~0.2).
+pub const HANDOVER_MIN_SPEED_PX: f64 = 0.1;
 
 /// Why a standby job starts.
 const STANDBY_REASON: &str = "likely target about to leave the region: waiting where it will";
@@ -749,8 +762,9 @@ impl Scheduler {
     }
 
     /// A follow waiting for a successor of its lost track: the matched confirmed track born
-    /// since the lost one's last match and nearest to where the lost one would be now takes over
-    /// (`follow_handover_radius_px`), keeping the follow's start and origin; none within
+    /// since the lost one's last match, not moving against it (`follow_handover_min_cos`), and
+    /// nearest to where the lost one would be now takes over (`follow_handover_radius_px`),
+    /// keeping the follow's start and origin; none within
     /// `follow_handover_s` ends the follow.
     fn hand_over(&mut self, t_s: f64, frame: &OmniFrame, ev: &mut Vec<ScheduleEvent>) {
         let Some(h) = self.handover.take() else { return };
@@ -765,7 +779,12 @@ impl Scheduler {
         let lost = LastSeen { frames_ago: lost.frames_ago + 1, ..lost };
         let ahead = lost.frames_ago as f64;
         let expected = Point2::new(lost.centroid.x + lost.velocity.x * ahead, lost.centroid.y + lost.velocity.y * ahead);
-        if let Some(next) = self.nearest_successor(frame, expected, |t| t.id > lost.newest_id && !self.split_successors.contains(&t.id)) {
+        let min_cos = self.cfg.follow_handover_min_cos;
+        let not_against = |v: Point2| {
+            let (a, b) = (v.x.hypot(v.y), lost.velocity.x.hypot(lost.velocity.y));
+            a < HANDOVER_MIN_SPEED_PX || b < HANDOVER_MIN_SPEED_PX || (v.x * lost.velocity.x + v.y * lost.velocity.y) / (a * b) >= min_cos
+        };
+        if let Some(next) = self.nearest_successor(frame, expected, |t| t.id > lost.newest_id && !self.split_successors.contains(&t.id) && not_against(t.velocity)) {
             let reasons = ("track lost: handed over to a new track on its object", "took over a lost follow target");
             self.take_over(next, t_s, reasons, ev);
         } else if t_s - h.since_s >= self.cfg.follow_handover_s {
@@ -1163,6 +1182,25 @@ pub(crate) mod tests {
         assert!(matches!(ev[0], ScheduleEvent::Finished { kind: JobKind::Follow, track_id: 4, reason: "the track turned round: it switched to an object coming the other way", .. }), "{ev:?}");
         assert_eq!(s.job(), Job::Idle, "and track 4 is not followed again");
         assert!(Scheduler::new(SchedulerConfig { follow_turn_handover_s: f64::NAN, ..Default::default() }).is_err());
+    }
+
+    #[test]
+    fn a_lost_walker_is_not_handed_over_to_a_track_walking_the_other_way() {
+        // Walker 4 goes +x at 1 px/frame and is lost; track 9 appears where it would be.
+        for (min_cos, v, taken) in [(0.0, -1.0, false), (0.0, 1.0, true), (0.0, -0.05, true), (-1.0, -1.0, true)] {
+            let cfg = SchedulerConfig { target_class: Some(ObjectClass::Pedestrian), classify_enabled: false, follow_handover_s: 1.0, follow_handover_min_cos: min_cos, ..Default::default() };
+            let mut s = Scheduler::new(cfg).unwrap();
+            s.on_omni(0.0, &tracks(vec![walker(4, 100.0)], vec![classified(4, ObjectClass::Pedestrian)]));
+            s.on_omni(0.04, &tracks(Vec::new(), vec![lost(4)]));
+            let successor = OmniTrack::at_box(9, Rect::new(97.0, 95.0, 10.0, 10.0), Point2::new(v, 0.0));
+            let ev = s.on_omni(0.08, &tracks(vec![successor], Vec::new()));
+            let took = matches!(s.job(), Job::Follow { track_id: 9, origin_track_id: 4, .. });
+            assert_eq!(took, taken, "min cos {min_cos}, successor at {v} px/frame: {ev:?}");
+            if !taken {
+                assert!(s.awaiting_successor(), "still waiting for one going its way");
+            }
+        }
+        assert!(Scheduler::new(SchedulerConfig { follow_handover_min_cos: 1.5, ..Default::default() }).is_err());
     }
 
     #[test]
