@@ -35,10 +35,13 @@ eval: deps
 # The PTZ-side figures of the README (issue #4): hybrid classification on four seeds, following a
 # pedestrian (all three leads, HTML report) and cars with and without zoom. About 15 min here.
 EVAL_OUT ?= out/eval
+# Seeds 201–212 are the ones the shipped choices were made on; 213–220 were first run on
+# 2026-12-24 (README, "Seeds 213–220"): make eval-ptz EVAL_SEEDS="213 214 215 216".
+EVAL_SEEDS ?= 201 202 203 204
 eval-ptz: deps
 	$(CARGO) build --release --bin hybridcam
 	mkdir -p $(EVAL_OUT)
-	for s in 201 202 203 204; do $(HYBRIDCAM) eval --seconds 120 --seed $$s --json > $(EVAL_OUT)/hybrid_$$s.json || exit 1; done
+	for s in $(EVAL_SEEDS); do $(HYBRIDCAM) eval --seconds 120 --seed $$s --json > $(EVAL_OUT)/hybrid_$$s.json || exit 1; done
 	$(HYBRIDCAM) eval --seconds 120 --seed 201 --target-class pedestrian --report $(EVAL_OUT)/follow_pedestrian --json > $(EVAL_OUT)/follow_pedestrian.json
 	$(HYBRIDCAM) eval --seconds 60 --seed 201 --target-class car --report $(EVAL_OUT)/follow_car_zoom --json > $(EVAL_OUT)/follow_car_zoom.json
 	$(HYBRIDCAM) eval --seconds 60 --seed 201 --target-class car --no-follow-zoom --report $(EVAL_OUT)/follow_car_no_zoom --json > $(EVAL_OUT)/follow_car_no_zoom.json
@@ -50,7 +53,7 @@ SPARSE = --set traffic.van.rate_per_min=1.5 --set traffic.car.rate_per_min=4.5 \
 eval-sparse: deps
 	$(CARGO) build --release --bin hybridcam
 	mkdir -p $(EVAL_OUT)
-	for s in 201 202 203 204; do $(HYBRIDCAM) eval --seconds 300 --seed $$s $(SPARSE) --json > $(EVAL_OUT)/hybrid_sparse_$$s.json || exit 1; done
+	for s in $(EVAL_SEEDS); do $(HYBRIDCAM) eval --seconds 300 --seed $$s $(SPARSE) --json > $(EVAL_OUT)/hybrid_sparse_$$s.json || exit 1; done
 
 # Rebuilds the shipped omni kNN model from simulated traffic: training samples from TRAIN_SEEDS,
 # held-out samples from TEST_SEEDS (used to pick the H/W mode and report test accuracy).
