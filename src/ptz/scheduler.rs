@@ -104,8 +104,9 @@ pub struct SchedulerConfig {
     /// A successor must not move against the lost track: when both move at least
     /// [`HANDOVER_MIN_SPEED_PX`], the cosine between their velocities is at least this (−1:
     /// any way). Two walkers meeting on the sidewalk are one blob for a while, and the track
-    /// that comes out of it where the lost one would be is as often the other walker, walking
-    /// the other way (seed 219: an 18 s follow of the wrong walker).
+    /// that comes out of it where the lost one would be can be the other walker, walking the
+    /// other way (seed 219: an 18 s follow of the wrong walker; README, "Shipped: a lost walker
+    /// is not handed over to a track walking the other way", for what it costs elsewhere).
     pub follow_handover_min_cos: f64,
     /// Classify jobs for a track the omni tracker started when it split a track at a turn or at
     /// a merge's exit (`TrackerConfig::split_on_reversal`, `split_on_merge_exit`; the second
