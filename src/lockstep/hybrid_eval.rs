@@ -457,10 +457,16 @@ type StillView = (Option<crate::geom::Point2>, Vec<(u64, bool, Rect)>);
 type BlobMatch = (f64, Option<(u64, f64, f64)>);
 /// One still frame: every object's true centre projected into the PTZ frame (id, pixel).
 type Centres = Vec<(u64, (f64, f64))>;
-/// One vote: the best-matching object (IoU ≥ 0.3) of the voting blob, the object the track's
-/// omni box overlapped most then, the track's speed ratio, whether the vote counted, the two
-/// SVMs' decision values and the blob.
-type VoteMatch = (Option<u64>, Option<u64>, Option<f64>, bool, Option<[f64; 2]>, Rect, [f64; 3]);
+/// One vote as cast, with what the truth says about it.
+struct VoteMatch {
+    vote: crate::ptz::pipeline::CastVote,
+    /// The best-matching object (IoU ≥ 0.3) of the voting blob.
+    blob_object: Option<u64>,
+    /// The object the track's omni box overlapped most then.
+    track_object: Option<u64>,
+    /// The PTZ's true pose then (pan, tilt, zoom).
+    pose: [f64; 3],
+}
 
 /// What the PTZ saw per classify job, kept until the track → object match is known.
 #[derive(Default)]
@@ -505,19 +511,19 @@ impl Diagnoser {
         d.first_still_px = cs.and_then(|c| c.first()).and_then(px_of);
         d.last_still_px = cs.and_then(|c| c.last()).and_then(px_of);
         d.still_zoom = self.zooms.get(&track).copied();
-        for (m, on, ratio, counted, dec, b, pose) in self.votes.get(&track).into_iter().flatten() {
-            let place = match m {
+        for VoteMatch { vote, blob_object, track_object, pose } in self.votes.get(&track).into_iter().flatten() {
+            let place = match blob_object {
                 Some(id) if *id == object => 1,
                 Some(_) => -1,
                 None => 0,
             };
-            if let Some(r) = ratio {
-                d.speed_ratios.push((*r, place));
+            if let Some(r) = vote.speed_ratio {
+                d.speed_ratios.push((r, place));
             }
-            if let Some(decisions) = *dec {
-                d.vote_log.push(LoggedVote { place, decisions, bbox: *b, pose: *pose });
+            if let Some(decisions) = vote.decisions {
+                d.vote_log.push(LoggedVote { place, decisions, bbox: vote.bbox, pose: *pose });
             }
-            if !counted {
+            if !vote.counted {
                 match place {
                     1 => d.dropped_on_object += 1,
                     -1 => d.dropped_on_other += 1,
@@ -529,7 +535,7 @@ impl Diagnoser {
                 1 => d.votes_on_object += 1,
                 -1 => {
                     d.votes_on_other += 1;
-                    d.votes_on_track_switch += (m == on) as u32;
+                    d.votes_on_track_switch += (blob_object == track_object) as u32;
                 }
                 _ => d.votes_on_nothing += 1,
             }
@@ -574,7 +580,7 @@ impl Diagnoser {
             let pose = truth.ptz_pose.map_or([f64::NAN; 3], |p| [p.pan_deg, p.tilt_deg, p.zoom]);
             for v in &out.votes_cast {
                 let best = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b.iou(&v.bbox)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1));
-                self.votes.entry(v.track_id).or_default().push((best.map(|b| b.0), omni_object(v.track_id), v.speed_ratio, v.counted, v.decisions, v.bbox, pose));
+                self.votes.entry(v.track_id).or_default().push(VoteMatch { vote: *v, blob_object: best.map(|b| b.0), track_object: omni_object(v.track_id), pose });
             }
         }
         let Job::Classify { track_id, .. } = job else { return };
