@@ -188,6 +188,21 @@ pub struct LoggedVote {
     pub bbox: Rect,
     /// The PTZ's true pose then: pan, tilt (degrees), zoom.
     pub pose: [f64; 3],
+    /// The voting track's omni blob that frame.
+    pub omni_blob: OmniBlob,
+}
+
+/// Whose omni blob a voting track had in the frame of a vote: a vote cast while its track
+/// coasts or shares a blob is the likeliest to be on another object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OmniBlob {
+    /// A blob of its own.
+    Own,
+    /// A blob another track also had.
+    Shared,
+    /// No blob: the track coasted, or was gone.
+    None,
 }
 
 /// Per object: the three answers.
@@ -354,10 +369,15 @@ pub fn evaluate_hybrid_with(
             pixel_of_direction(pose?, pan_deg, tilt_deg, pw, ph, hfov)
         };
         let omni_object = |id: u64| {
-            let t = omni_out.tracks.iter().find(|t| t.id == id)?;
+            let Some(t) = omni_out.tracks.iter().find(|t| t.id == id) else { return (None, OmniBlob::None) };
             let truth = sim.truth();
             let best = truth.objects.iter().filter_map(|o| o.omni_bbox.map(|b| (o.id as u64, b.iou(&t.bbox)))).filter(|x| x.1 > 0.0).max_by(|a, b| a.1.total_cmp(&b.1));
-            best.map(|b| b.0)
+            let blob = match t.blob {
+                None => OmniBlob::None,
+                Some(b) if omni_out.tracks.iter().any(|o| o.id != id && o.blob == Some(b)) => OmniBlob::Shared,
+                Some(_) => OmniBlob::Own,
+            };
+            (best.map(|b| b.0), blob)
         };
         diag.frame(&out, ptz.scheduler().job(), moving, sim, pw, ph, &predicted, &omni_object);
         each_frame(sim, &frame, &out, ptz.blobs())?;
@@ -466,6 +486,8 @@ struct VoteMatch {
     track_object: Option<u64>,
     /// The PTZ's true pose then (pan, tilt, zoom).
     pose: [f64; 3],
+    /// [`LoggedVote::omni_blob`].
+    omni_blob: OmniBlob,
 }
 
 /// What the PTZ saw per classify job, kept until the track → object match is known.
@@ -511,7 +533,7 @@ impl Diagnoser {
         d.first_still_px = cs.and_then(|c| c.first()).and_then(px_of);
         d.last_still_px = cs.and_then(|c| c.last()).and_then(px_of);
         d.still_zoom = self.zooms.get(&track).copied();
-        for VoteMatch { vote, blob_object, track_object, pose } in self.votes.get(&track).into_iter().flatten() {
+        for VoteMatch { vote, blob_object, track_object, pose, omni_blob } in self.votes.get(&track).into_iter().flatten() {
             let place = match blob_object {
                 Some(id) if *id == object => 1,
                 Some(_) => -1,
@@ -521,7 +543,7 @@ impl Diagnoser {
                 d.speed_ratios.push((r, place));
             }
             if let Some(decisions) = vote.decisions {
-                d.vote_log.push(LoggedVote { place, decisions, bbox: vote.bbox, pose: *pose });
+                d.vote_log.push(LoggedVote { place, decisions, bbox: vote.bbox, pose: *pose, omni_blob: *omni_blob });
             }
             if !vote.counted {
                 match place {
@@ -563,7 +585,7 @@ impl Diagnoser {
 
     /// One PTZ frame (the simulator's truth is read for the diagnosis only).
     #[allow(clippy::too_many_arguments)]
-    fn frame(&mut self, out: &crate::ptz::pipeline::PtzOutput, job: Job, moving: bool, sim: &Simulator, w: f64, h: f64, predicted: &dyn Fn(u64) -> Option<crate::geom::Point2>, omni_object: &dyn Fn(u64) -> Option<u64>) {
+    fn frame(&mut self, out: &crate::ptz::pipeline::PtzOutput, job: Job, moving: bool, sim: &Simulator, w: f64, h: f64, predicted: &dyn Fn(u64) -> Option<crate::geom::Point2>, omni_object: &dyn Fn(u64) -> (Option<u64>, OmniBlob)) {
         use crate::ptz::pipeline::PtzEvent;
         use crate::ptz::scheduler::ScheduleEvent;
         for e in &out.events {
@@ -580,7 +602,8 @@ impl Diagnoser {
             let pose = truth.ptz_pose.map_or([f64::NAN; 3], |p| [p.pan_deg, p.tilt_deg, p.zoom]);
             for v in &out.votes_cast {
                 let best = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b.iou(&v.bbox)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1));
-                self.votes.entry(v.track_id).or_default().push(VoteMatch { vote: *v, blob_object: best.map(|b| b.0), track_object: omni_object(v.track_id), pose });
+                let (track_object, omni_blob) = omni_object(v.track_id);
+                self.votes.entry(v.track_id).or_default().push(VoteMatch { vote: *v, blob_object: best.map(|b| b.0), track_object, pose, omni_blob });
             }
         }
         let Job::Classify { track_id, .. } = job else { return };
