@@ -6,6 +6,7 @@
 //! (`loop.NAME=VALUE` PTZ-loop settings, `tracker.share_blobs` / `tracker.box_model` /
 //! `tracker.split_off` / `tracker.split=RECENT,OLDER,COS,MIN_SPEED_PX` / `tracker.merge_off` /
 //! `tracker.merge=ONSET,GAP,SIZE,SPEED` / `tracker.merge_frames=N` / `tracker.split_speed_ratio=R` / `tracker.split_speed_up_ratio=R` / `tracker.max_misses=N` /
+//! `tracker.gate_size=FACTOR,MIN_PX` /
 //! `abl.colour` omni switches, anything else a scenario key; `KNN=FILE` in the environment for a
 //! kNN model trained for another background model; `DUMP=TRACK:DIR` writes every PTZ frame with
 //! a vote for that track, the voting blob, every foreground blob and the true boxes drawn on it,
@@ -113,6 +114,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             other if other.starts_with("tracker.merge_frames=") => {
                 omni.tracker.split_on_merge_exit.max_merge_frames = other.strip_prefix("tracker.merge_frames=").unwrap_or_default().parse()?;
+            }
+            other if other.starts_with("tracker.gate_size=") => {
+                let f: Vec<&str> = other.strip_prefix("tracker.gate_size=").unwrap_or_default().split(',').collect();
+                let [k, m] = f[..] else { return Err("tracker.gate_size=FACTOR,MIN_PX".into()) };
+                omni.tracker.gate_size_factor = k.parse()?;
+                omni.tracker.gate_min_px = m.parse()?;
             }
             other if other.starts_with("tracker.max_misses=") => {
                 omni.tracker.max_misses = other.strip_prefix("tracker.max_misses=").unwrap_or_default().parse()?;

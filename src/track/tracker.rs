@@ -10,7 +10,9 @@
 //!    tentative from stealing the detection of an established object;
 //! 3. the gate of a track is `min(gate_max_px, gate_px + gate_sigmas · σ)`, σ the RMS position
 //!    standard deviation of its prediction: it widens for newborn tracks (unknown velocity) and
-//!    while a track coasts, and stays tight for a steadily tracked one;
+//!    while a track coasts, and stays tight for a steadily tracked one. The base `gate_px`
+//!    shrinks for small boxes, to `max(gate_min_px, gate_size_factor · longer side)`: how far a
+//!    blob may be from the prediction scales with the object's size in the image;
 //! 4. **shared blobs** (`share_blobs`): when the predicted boxes of two or more confirmed tracks
 //!    lie mostly inside one detection's box (`share_cover`), the objects touch or cross in the
 //!    image and the background model returned one blob for them. Giving it to one track (the
@@ -91,6 +93,15 @@ pub struct TrackerConfig {
     pub gate_sigmas: f64,
     /// Upper bound of the grown gate, px (≥ `gate_px`).
     pub gate_max_px: f64,
+    /// When > 0, the base gate of a track is at most this many times its box's longer side (but
+    /// at least `gate_min_px`): a far object 10 px long whose blob is gone does not take a
+    /// walker's blob 35 px away (0 = `gate_px` for every box). 2.0 with a 15 px floor, measured
+    /// (README, "A gate for the object's size"): on 28 dense seeds 25 wrong hybrid answers
+    /// against 29 and 1609 right system answers against 1601; the pedestrian follow on 24
+    /// seeds 0.957 of frames on target against 0.951; MOTA and IDF1 unchanged.
+    pub gate_size_factor: f64,
+    /// Floor of the size-scaled base gate, px.
+    pub gate_min_px: f64,
     /// Consecutive hits (birth included) that confirm a tentative track (≥ 1).
     pub confirm_hits: u32,
     /// Consecutive missed frames a confirmed track survives by coasting.
@@ -149,6 +160,8 @@ impl Default for TrackerConfig {
             gate_px: 40.0,
             gate_sigmas: 3.0,
             gate_max_px: 80.0,
+            gate_size_factor: 2.0,
+            gate_min_px: 15.0,
             confirm_hits: 3,
             max_misses: 5,
             suppress_births_in_tracks: true,
@@ -172,6 +185,16 @@ fn bad(field: &'static str, problem: impl Into<String>) -> TrackerError {
 }
 
 impl TrackerConfig {
+    /// The gate before its growth with the prediction's spread, for a track with this box.
+    fn base_gate(&self, bbox: &Rect) -> f64 {
+        if self.gate_size_factor > 0.0 {
+            let scaled = self.gate_size_factor * bbox.w.max(bbox.h);
+            self.gate_px.min(scaled.max(self.gate_min_px))
+        } else {
+            self.gate_px
+        }
+    }
+
     /// Checks every field's range.
     pub fn validate(&self) -> Result<(), TrackerError> {
         let pos = |field: &'static str, v: f64| {
@@ -186,6 +209,8 @@ impl TrackerConfig {
         pos("noise.initial_velocity_std", self.noise.initial_velocity_std)?;
         for (field, v) in [
             ("gate_sigmas", self.gate_sigmas),
+            ("gate_size_factor", self.gate_size_factor),
+            ("gate_min_px", self.gate_min_px),
             ("noise.accel_std", self.noise.accel_std),
         ] {
             if !(v.is_finite() && v >= 0.0) {
@@ -551,7 +576,7 @@ impl Tracker {
         self.costs.clear();
         for &i in &self.rows {
             let t = &self.tracks[i];
-            let gate = (self.cfg.gate_px + self.cfg.gate_sigmas * t.kf.position_std()).min(self.cfg.gate_max_px);
+            let gate = (self.cfg.base_gate(&t.bbox) + self.cfg.gate_sigmas * t.kf.position_std()).min(self.cfg.gate_max_px);
             let p = t.kf.position();
             self.costs.extend(self.cols.iter().map(|&j| {
                 let d = p.dist(detections[j].centroid);
@@ -723,6 +748,37 @@ mod tests {
         assert_eq!(u.tracks.len(), 1);
         assert_eq!(u.tracks[0].state, TrackState::Confirmed);
         assert_eq!(u.tracks[0].detection, Some(0));
+    }
+
+    #[test]
+    fn a_small_far_object_does_not_jump_to_a_blob_two_lengths_away() {
+        // A 10 px object at 1 px/frame whose blob is gone; another blob 30 px off its path.
+        let run = |cfg: TrackerConfig| {
+            let mut tr = Tracker::new(cfg).unwrap();
+            for f in 0..20 {
+                tr.update(&[det(100.0 + f as f64, 50.0, 0)]);
+            }
+            tr.update(&[det(120.0, 80.0, 1)]).tracks.iter().find(|t| t.id == 1).map(|t| t.detection)
+        };
+        let scaled = TrackerConfig::default();
+        assert_eq!(run(TrackerConfig { gate_size_factor: 0.0, ..scaled }), Some(Some(0)), "the fixed 40 px gate takes it");
+        assert_eq!(run(scaled), Some(None), "20 px plus the prediction's spread does not: the track coasts");
+        // Its own blob where the prediction says is still taken.
+        let mut tr = Tracker::new(scaled).unwrap();
+        for f in 0..20 {
+            tr.update(&[det(100.0 + f as f64, 50.0, 0)]);
+        }
+        assert_eq!(tr.update(&[det(121.0, 51.0, 3)]).tracks[0].detection, Some(0));
+        // A 30 px object keeps the whole 40 px gate.
+        let big = |x: f64, y: f64, payload| Detection { bbox: Rect::new(x - 15.0, y - 15.0, 30.0, 30.0), area: 900, ..det(x, y, payload) };
+        let mut tr = Tracker::new(scaled).unwrap();
+        for f in 0..20 {
+            tr.update(&[big(100.0 + f as f64, 50.0, 0)]);
+        }
+        assert_eq!(tr.update(&[big(120.0, 80.0, 1)]).tracks[0].detection, Some(0));
+        for bad in [TrackerConfig { gate_size_factor: -1.0, ..scaled }, TrackerConfig { gate_min_px: f64::NAN, ..scaled }] {
+            assert!(Tracker::new(bad).is_err());
+        }
     }
 
     #[test]
