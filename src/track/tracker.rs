@@ -96,9 +96,9 @@ pub struct TrackerConfig {
     /// When > 0, the base gate of a track is at most this many times its box's longer side (but
     /// at least `gate_min_px`): a far object 10 px long whose blob is gone does not take a
     /// walker's blob 35 px away (0 = `gate_px` for every box). 2.0 with a 15 px floor, measured
-    /// (README, "A gate for the object's size"): on 28 dense seeds 25 wrong hybrid answers
-    /// against 29 and 1609 right system answers against 1601; the pedestrian follow on 24
-    /// seeds 0.957 of frames on target against 0.951; MOTA and IDF1 unchanged.
+    /// (README, "Shipped: a gate for the object's size"): on 28 dense seeds 25 wrong hybrid
+    /// answers against 29 and 1609 right system answers against 1601; the pedestrian follow on
+    /// 24 seeds 0.957 of frames on target against 0.951; MOTA and IDF1 unchanged.
     pub gate_size_factor: f64,
     /// Floor of the size-scaled base gate, px.
     pub gate_min_px: f64,
