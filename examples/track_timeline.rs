@@ -4,8 +4,9 @@
 //! `-` for none) inside or outside the classification region — the quickest way to see an
 //! identity switch behind a wrong hybrid answer (`hybrid_diag` names the object and its track).
 //!
-//! `cargo run --release --example track_timeline -- SECONDS SEED TRACK_ID… [--frames]`
-//! (`--frames`: one line per frame with the track's box and every object it overlaps).
+//! `cargo run --release --example track_timeline -- SECONDS SEED TRACK_ID… [KEY=VALUE…] [--frames]`
+//! (`KEY=VALUE`: scenario keys; `--frames`: one line per frame with the track's box and every
+//! object it overlaps).
 
 use hybridcam::classify::knn::KnnModel;
 use hybridcam::image::BgrImage;
@@ -30,15 +31,17 @@ struct Stretch {
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let per_frame = args.iter().any(|a| a == "--frames");
-    let rest: Vec<&String> = args.iter().filter(|a| *a != "--frames").collect();
-    let [seconds, seed, ids @ ..] = &rest[..] else { return Err("usage: track_timeline SECONDS SEED TRACK_ID… [--frames]".into()) };
+    // KEY=VALUE arguments are scenario keys (e.g. the sparse traffic rates of `make eval-sparse`).
+    let sets: Vec<String> = args.iter().filter(|a| a.contains('=')).cloned().collect();
+    let rest: Vec<&String> = args.iter().filter(|a| *a != "--frames" && !a.contains('=')).collect();
+    let [seconds, seed, ids @ ..] = &rest[..] else { return Err("usage: track_timeline SECONDS SEED TRACK_ID… [KEY=VALUE…] [--frames]".into()) };
     let (seconds, seed): (f64, u64) = (seconds.parse()?, seed.parse()?);
     let ids: Vec<u64> = ids.iter().map(|a| a.parse()).collect::<Result<_, _>>()?;
     if ids.is_empty() {
         return Err("name at least one track id".into());
     }
     let model = KnnModel::load(Path::new("training/models/knn.json"))?;
-    let mut sim = Simulator::new(Scenario::load(&Scenario::default_path(), Some(seed), &[])?)?;
+    let mut sim = Simulator::new(Scenario::load(&Scenario::default_path(), Some(seed), &sets)?)?;
     let mut pipeline = OmniPipeline::new(omni_config_for(&sim), &model)?;
     let (w, h) = (sim.scenario().omni.width as usize, sim.scenario().omni.height as usize);
     let mut frame = BgrImage::new(w, h);
