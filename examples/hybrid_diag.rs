@@ -53,6 +53,8 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "follow_standby_votes" => c.scheduler.follow_standby_votes = v.parse()?,
         "follow_standby_share" => c.scheduler.follow_standby_share = f()?,
         "vote_speed_ratio" => c.vote_speed_ratio = if v == "off" { None } else { Some(f()?) },
+        "hybrid_by_group_votes" => c.hybrid_routing.by_group_votes = v.parse()?,
+        "hybrid_min_omni_votes" => c.hybrid_routing.min_omni_votes = v.parse()?,
         "follow_pedestrian_max_speed_m_s" => c.follow_pedestrian_max_speed_m_s = f()?,
         "follow_speed_window" => c.follow_speed_window = v.parse()?,
         "follow_reversal_window" => c.follow_reversal_window = v.parse()?,

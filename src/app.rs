@@ -222,6 +222,7 @@ impl App {
             },
             zoom_max: driver.limits().zoom_max,
             vote_speed_ratio: cfg.ptz.vote_speed_ratio,
+            hybrid_routing: cfg.ptz.hybrid_routing,
             // A real omni camera's image circle only when configured (else follows take the track as it is).
             omni_circle: match o.source.spec {
                 SourceSpec::Sim => Some((omni_sim.omni_camera().center, omni_sim.omni_camera().circle_radius_px())),

@@ -28,6 +28,8 @@
 //! manual_hold_s = 10.0         # scheduled jobs wait this long after an operator command
 //! mount_height_m = 4.5         # PTZ height above the road (a real PTZ; the simulated one's is known)
 //! vote_speed_ratio = 5.0       # a decided track whose speed changes this much stops voting (0: off)
+//! hybrid_by_group_votes = true # the omni votes summed per SVM group pick the hybrid SVM
+//! hybrid_min_omni_votes = 3    # an omni class on fewer votes leaves the SVM to the H/W decider (0: off)
 //!
 //! [stream]
 //! jpeg_quality = 75
@@ -150,6 +152,10 @@ pub struct RawPtz {
     /// A decided track whose ground speed changes by more than this factor stops voting
     /// (`PtzLoopConfig::vote_speed_ratio`; 0: off).
     pub vote_speed_ratio: Option<f64>,
+    /// `HybridRouting::by_group_votes`.
+    pub hybrid_by_group_votes: Option<bool>,
+    /// `HybridRouting::min_omni_votes` (0: off).
+    pub hybrid_min_omni_votes: Option<u32>,
     /// The pose the loop sends the PTZ to when idle: [pan_deg, tilt_deg, zoom].
     pub home: Option<[f64; 3]>,
     /// Overrides the LUT file's zoom law.
@@ -281,6 +287,8 @@ pub struct PtzConfig {
     pub mount_height_m: Option<f64>,
     /// `None`: every PTZ vote counts (`PtzLoopConfig::vote_speed_ratio`).
     pub vote_speed_ratio: Option<f64>,
+    /// How the omni verdict picks the hybrid answer's SVM.
+    pub hybrid_routing: crate::ptz::hybrid_route::HybridRouting,
     /// `None`: the simulated rig's home pose.
     pub home: Option<PtzPose>,
 }
@@ -551,6 +559,13 @@ impl Config {
                 hfov_deg: p.hfov_deg,
                 mount_height_m: p.mount_height_m,
                 vote_speed_ratio,
+                hybrid_routing: {
+                    let d = crate::ptz::hybrid_route::HybridRouting::default();
+                    crate::ptz::hybrid_route::HybridRouting {
+                        by_group_votes: p.hybrid_by_group_votes.unwrap_or(d.by_group_votes),
+                        min_omni_votes: p.hybrid_min_omni_votes.unwrap_or(d.min_omni_votes),
+                    }
+                },
                 home: p.home.map(|[pan, tilt, zoom]| PtzPose::new(pan, tilt, zoom)),
             },
             stream: StreamConfig { jpeg_quality, ptz_max_width },
@@ -711,6 +726,10 @@ mod tests {
         assert_eq!(c.ptz.vote_speed_ratio, Some(5.0), "on by default");
         assert_eq!(parse("[ptz]\nvote_speed_ratio = 0").unwrap().ptz.vote_speed_ratio, None);
         assert_eq!(parse("[ptz]\nvote_speed_ratio = 8").unwrap().ptz.vote_speed_ratio, Some(8.0));
+        use crate::ptz::hybrid_route::HybridRouting;
+        assert_eq!(c.ptz.hybrid_routing, HybridRouting::default());
+        assert_eq!(parse("[ptz]\nhybrid_by_group_votes = false\nhybrid_min_omni_votes = 0").unwrap().ptz.hybrid_routing, HybridRouting::PLAIN);
+        assert!(parse("[ptz]\nhybrid_min_omni_votes = -1").is_err());
         assert!(parse("[omni]\ncolour = true").unwrap().omni.colour);
         let e = parse("[omni]\ncolour = \"yes\"").unwrap_err().to_string();
         assert!(e.contains("colour"), "{e}");

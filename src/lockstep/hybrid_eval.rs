@@ -39,6 +39,7 @@ use crate::mapping::lut::Lut;
 use crate::omni::pipeline::OmniConfig;
 use crate::ptz::foreground::ForegroundParams;
 use crate::mapping::lut::Lookup;
+use crate::ptz::hybrid_route::{HybridRouting, OmniVerdict};
 use crate::ptz::pipeline::{pixel_of_direction, PtzLoopConfig, PtzPipeline, PtzVotes};
 use crate::ptz::scheduler::Job;
 use crate::sim::scenario::Scenario;
@@ -190,6 +191,12 @@ pub struct LoggedVote {
     pub pose: [f64; 3],
     /// The voting track's omni blob that frame.
     pub omni_blob: OmniBlob,
+    /// The blob's foreground fill ([`CastVote::fill`](crate::ptz::pipeline::CastVote::fill)).
+    pub fill: f64,
+    /// IoU of the blob with its best-matching true box (0 when none reaches 0.3).
+    pub iou: f64,
+    /// Other objects with at least 30 % of their true box inside the blob: a merge.
+    pub others: u32,
 }
 
 /// Whose omni blob a voting track had in the frame of a vote: a vote cast while its track
@@ -212,6 +219,8 @@ pub struct HybridObject {
     pub class: ObjectClass,
     pub track: Option<u64>,
     pub omni: Option<ObjectClass>,
+    /// The kNN votes the omni class was decided on.
+    pub omni_votes: Option<[u32; 4]>,
     pub ptz_only: Option<ObjectClass>,
     pub hybrid: Option<ObjectClass>,
     pub ptz_frames: u32,
@@ -407,7 +416,7 @@ pub fn evaluate_hybrid_with(
     })?;
     // The answers as published (a tally frozen at its hybrid answer), not the frames after.
     let votes: BTreeMap<u64, PtzVotes> = ptz.votes().keys().filter_map(|&t| ptz.answer_votes(t).map(|v| (t, *v))).collect();
-    let (per_object, ptz_only, hybrid, system) = score_routes(&omni_report, &votes, &diag);
+    let (per_object, ptz_only, hybrid, system) = score_routes(&omni_report, &votes, &diag, &cfg.hybrid_routing);
     let scored: std::collections::BTreeSet<u64> = per_object.iter().filter_map(|o| o.track).collect();
     let other_tracks = diag.schedule.iter().filter(|(t, _)| !scored.contains(t)).map(|(t, e)| (*t, e.clone())).collect();
     let (follow, follow_trace) = match params.target_class {
@@ -432,19 +441,21 @@ pub fn evaluate_hybrid_with(
 }
 
 /// PTZ-only and hybrid answers for the crossing objects of the omni report (module docs).
-fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &Diagnoser) -> (Vec<HybridObject>, RouteScore, RouteScore, ConfusionReport) {
+fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &Diagnoser, routing: &HybridRouting) -> (Vec<HybridObject>, RouteScore, RouteScore, ConfusionReport) {
     let (mut c_ptz, mut c_hyb, mut c_sys) = (ConfusionMatrix::new(), ConfusionMatrix::new(), ConfusionMatrix::new());
     let (mut wrong_ptz, mut wrong_hyb) = (0, 0);
     let mut objects = Vec::new();
     for o in omni.per_object.iter().filter(|o| o.crossed_region) {
         let v = o.track.and_then(|t| votes.get(&t)).filter(|v| v.frames > 0);
         let ptz_only = v.and_then(|v| v.ptz_only_class());
-        let hybrid = v.zip(o.predicted).and_then(|(v, c)| v.hybrid_class(c));
+        // The omni verdict as the live loop saw it (a track decided without votes has none).
+        let verdict = o.predicted.map(|class| OmniVerdict { class, votes: o.omni_votes.unwrap_or_default() });
+        let hybrid = v.zip(verdict.as_ref()).and_then(|(v, c)| v.hybrid_class(c, routing));
         let true_route = PtzRoute::for_class(o.class);
         if ptz_only.is_some() && v.map(|v| v.ptz_only_route()) != Some(true_route) {
             wrong_ptz += 1;
         }
-        if hybrid.is_some() && o.predicted.map(PtzRoute::for_class) != Some(true_route) {
+        if hybrid.is_some() && v.zip(verdict.as_ref()).map(|(v, c)| v.hybrid_route(c, routing)) != Some(true_route) {
             wrong_hyb += 1;
         }
         c_ptz.add(o.class, ptz_only);
@@ -455,6 +466,7 @@ fn score_routes(omni: &OmniEvalReport, votes: &BTreeMap<u64, PtzVotes>, diag: &D
             class: o.class,
             track: o.track,
             omni: o.predicted,
+            omni_votes: o.omni_votes,
             ptz_only,
             hybrid,
             ptz_frames: v.map_or(0, |v| v.frames),
@@ -488,6 +500,10 @@ struct VoteMatch {
     pose: [f64; 3],
     /// [`LoggedVote::omni_blob`].
     omni_blob: OmniBlob,
+    /// [`LoggedVote::iou`].
+    iou: f64,
+    /// [`LoggedVote::others`].
+    others: u32,
 }
 
 /// What the PTZ saw per classify job, kept until the track → object match is known.
@@ -533,7 +549,7 @@ impl Diagnoser {
         d.first_still_px = cs.and_then(|c| c.first()).and_then(px_of);
         d.last_still_px = cs.and_then(|c| c.last()).and_then(px_of);
         d.still_zoom = self.zooms.get(&track).copied();
-        for VoteMatch { vote, blob_object, track_object, pose, omni_blob } in self.votes.get(&track).into_iter().flatten() {
+        for VoteMatch { vote, blob_object, track_object, pose, omni_blob, iou, others } in self.votes.get(&track).into_iter().flatten() {
             let place = match blob_object {
                 Some(id) if *id == object => 1,
                 Some(_) => -1,
@@ -543,7 +559,7 @@ impl Diagnoser {
                 d.speed_ratios.push((r, place));
             }
             if let Some(decisions) = vote.decisions {
-                d.vote_log.push(LoggedVote { place, decisions, bbox: vote.bbox, pose: *pose, omni_blob: *omni_blob });
+                d.vote_log.push(LoggedVote { place, decisions, bbox: vote.bbox, pose: *pose, omni_blob: *omni_blob, fill: vote.fill, iou: *iou, others: *others });
             }
             if !vote.counted {
                 match place {
@@ -603,7 +619,15 @@ impl Diagnoser {
             for v in &out.votes_cast {
                 let best = truth.objects.iter().filter_map(|o| o.ptz_bbox.map(|b| (o.id as u64, b.iou(&v.bbox)))).filter(|x| x.1 >= 0.3).max_by(|a, b| a.1.total_cmp(&b.1));
                 let (track_object, omni_blob) = omni_object(v.track_id);
-                self.votes.entry(v.track_id).or_default().push(VoteMatch { vote: *v, blob_object: best.map(|b| b.0), track_object, pose, omni_blob });
+                let blob_object = best.map(|b| b.0);
+                let others = truth
+                    .objects
+                    .iter()
+                    .filter(|o| Some(o.id as u64) != blob_object)
+                    .filter_map(|o| o.ptz_bbox)
+                    .filter(|b| b.intersection_area(&v.bbox) >= 0.3 * b.area())
+                    .count() as u32;
+                self.votes.entry(v.track_id).or_default().push(VoteMatch { vote: *v, blob_object, track_object, pose, omni_blob, iou: best.map_or(0.0, |b| b.1), others });
             }
         }
         let Job::Classify { track_id, .. } = job else { return };

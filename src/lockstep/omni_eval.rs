@@ -74,6 +74,8 @@ pub struct ObjectOutcome {
     pub crossed_region: bool,
     pub track: Option<u64>,
     pub predicted: Option<ObjectClass>,
+    /// The kNN votes the track's omni class was decided on (index order of [`ObjectClass`]).
+    pub omni_votes: Option<[u32; 4]>,
 }
 
 /// Runs the omni loop over `params.seconds` of `scenario` and scores it.
@@ -118,6 +120,7 @@ pub fn evaluate_omni_with(
     let mut objects: BTreeMap<u64, (ObjectClass, bool)> = BTreeMap::new(); // id → (class, seen inside)
     let mut inside_at_end: HashMap<u64, bool> = HashMap::new();
     let mut final_class: HashMap<u64, Option<ObjectClass>> = HashMap::new();
+    let mut final_votes: HashMap<u64, [u32; 4]> = HashMap::new();
     let mut busy = std::time::Duration::ZERO;
     for i in 0..frames {
         sim.render_omni(&mut frame);
@@ -125,8 +128,9 @@ pub fn evaluate_omni_with(
         let out = pipeline.process_bgr(&frame)?;
         busy += t0.elapsed();
         for e in &out.events {
-            if let OmniEvent::Classified { track_id, class, .. } = *e {
+            if let OmniEvent::Classified { track_id, class, votes, .. } = *e {
                 final_class.insert(track_id, class);
+                final_votes.insert(track_id, votes);
             }
         }
         let truth = sim.truth();
@@ -165,8 +169,9 @@ pub fn evaluate_omni_with(
         progress(i + 1, frames);
     }
     for e in pipeline.finish() {
-        if let OmniEvent::Classified { track_id, class, .. } = e {
+        if let OmniEvent::Classified { track_id, class, votes, .. } = e {
             final_class.insert(track_id, class);
+            final_votes.insert(track_id, votes);
         }
     }
     // A track's class is known only once it left the region; score every frame of the track
@@ -184,7 +189,7 @@ pub fn evaluate_omni_with(
     let per_object = score
         .objects
         .iter()
-        .map(|o| ObjectOutcome { id: o.id, class: o.class, crossed_region: o.crossed_region, track: o.track, predicted: o.predicted })
+        .map(|o| ObjectOutcome { id: o.id, class: o.class, crossed_region: o.crossed_region, track: o.track, predicted: o.predicted, omni_votes: o.track.and_then(|t| final_votes.get(&t).copied()) })
         .collect();
     Ok(OmniEvalReport {
         frames,

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod entry;
 pub mod follow_guard;
 pub mod foreground;
+pub mod hybrid_route;
 pub mod identity_watch;
 pub mod scheduler;
 pub mod pipeline;

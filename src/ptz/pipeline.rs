@@ -64,8 +64,9 @@ use crate::mapping::zoom::ZoomLaw;
 use crate::omni::pipeline::{OmniEvent, OmniFrame, OmniTrack};
 use crate::ptz::entry::{direction_of, entry_aim, view_half_angles, zoom_to_fill, zoom_to_hold, GroundTrack};
 use crate::ptz::follow_guard::{FollowGuard, FollowGuardConfig, Switched};
+use crate::ptz::hybrid_route::{HybridRouting, OmniVerdict};
 use crate::ptz::identity_watch::IdentityWatch;
-use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzForeground};
+use crate::ptz::foreground::{ForegroundError, ForegroundParams, ForegroundResult, PtzBlob, PtzForeground};
 use crate::ptz::track_motion::TrackMotion;
 use crate::ptz::scheduler::{ClassifyOrder, Job, ScheduleEvent, Scheduler, SchedulerConfig, SchedulerError};
 use crate::track::tracker::TrackState;
@@ -182,6 +183,8 @@ pub struct PtzLoopConfig {
     /// (a motorcycle's track that went on with a walker it passed), and the PTZ would vote on
     /// that object under the first one's class. `None`: every vote counts.
     pub vote_speed_ratio: Option<f64>,
+    /// How the omni verdict picks the hybrid answer's SVM ([`HybridRouting`]).
+    pub hybrid_routing: HybridRouting,
     /// The omni camera's image circle (centre, radius in omni pixels), when it is known. A
     /// followed track whose box reaches it is leaving the omni view: its blob is cut by the
     /// circle, so its centroid slides along the edge and its box shrinks while the object drives
@@ -276,6 +279,7 @@ impl Default for PtzLoopConfig {
             mount_height_m: None,
             follow_pedestrian_max_speed_m_s: 7.0,
             vote_speed_ratio: Some(5.0),
+            hybrid_routing: HybridRouting::default(),
             omni_circle: None,
             follow_speed_window: 16,
             follow_reversal_window: 12,
@@ -390,17 +394,24 @@ impl PtzVotes {
     pub fn ptz_only_class(&self) -> Option<ObjectClass> {
         argmax(&self.ptz_only)
     }
-    /// The hybrid answer: the vote of the SVM the omni class picks. A tie that includes the
-    /// omni class goes to it (the omni side chose this SVM, and the SVM did not decide), not to
-    /// whichever class comes first in the index order.
-    pub fn hybrid_class(&self, omni: ObjectClass) -> Option<ObjectClass> {
-        let v = match PtzRoute::for_class(omni) {
+    /// The SVM group of the hybrid answer ([`HybridRouting::route`]; the decider's pick is
+    /// this tally's majority).
+    pub fn hybrid_route(&self, omni: &OmniVerdict, routing: &HybridRouting) -> PtzRoute {
+        routing.route(omni, (self.frames > 0).then(|| self.ptz_only_route()))
+    }
+    /// The hybrid answer: the vote of the SVM the omni side picks. A tie that includes the
+    /// omni side's class in that group goes to it (the omni side chose this SVM, and the SVM
+    /// did not decide), not to whichever class comes first in the index order.
+    pub fn hybrid_class(&self, omni: &OmniVerdict, routing: &HybridRouting) -> Option<ObjectClass> {
+        let route = self.hybrid_route(omni, routing);
+        let v = match route {
             PtzRoute::PedestrianMotorcycle => &self.ped_moto_svm,
             PtzRoute::CarVan => &self.car_van_svm,
         };
+        let prefer = omni.preferred_in(route);
         let top = v.iter().copied().max().unwrap_or(0);
-        if top > 0 && v[omni.index()] == top {
-            Some(omni)
+        if top > 0 && v[prefer.index()] == top {
+            Some(prefer)
         } else {
             argmax(v)
         }
@@ -474,6 +485,9 @@ pub struct CastVote {
     /// Decision values of the pedestrian/motorcycle and the car/van SVM (> 0: the route's
     /// positive class), when counted.
     pub decisions: Option<[f64; 2]>,
+    /// Foreground pixels over the box's area: two objects merged in the view leave an
+    /// emptier box than one object's silhouette.
+    pub fill: f64,
 }
 
 /// The PTZ loop (module docs).
@@ -526,7 +540,8 @@ pub struct PtzPipeline<'m> {
     /// Frame index of each track's last matched blob (for tracks classified in passing).
     last_seen: BTreeMap<u64, u64>,
     frame: u64,
-    omni_class: BTreeMap<u64, ObjectClass>,
+    /// Each decided track's omni verdict.
+    omni_class: BTreeMap<u64, OmniVerdict>,
     /// Whether each decided track is still on its object (`vote_speed_ratio`).
     identity: IdentityWatch,
     decided: BTreeMap<u64, bool>,
@@ -684,7 +699,7 @@ impl<'m> PtzPipeline<'m> {
                 (Some(b), Job::Follow { track_id, .. }) => {
                     self.last_blob = Some(b.bbox);
                     self.blob_gone = 0;
-                    if let Some(a) = self.classify_blob(frame, b.bbox, track_id)? {
+                    if let Some(a) = self.classify_blob(frame, b, track_id)? {
                         self.job_votes += 1;
                         self.out.classified = Some((b.bbox, a));
                     }
@@ -755,15 +770,16 @@ impl<'m> PtzPipeline<'m> {
     /// Omni classes (for hybrid answers), the scheduler, and the end of a classify job.
     fn ingest_omni(&mut self, t_s: f64, omni: &OmniFrame) {
         for e in &omni.events {
-            if let OmniEvent::Classified { track_id, class: Some(c), .. } = *e {
-                self.omni_class.insert(track_id, c);
+            if let OmniEvent::Classified { track_id, class: Some(c), votes, .. } = *e {
+                let verdict = OmniVerdict { class: c, votes };
+                self.omni_class.insert(track_id, verdict);
                 if let Some(v) = omni.tracks.iter().find(|t| t.id == track_id).and_then(|t| self.ground_speed(t)) {
                     self.identity.decided(track_id, v);
                 }
                 if let (Some(&v), false) = (self.votes.get(&track_id), self.decided.get(&track_id).copied().unwrap_or(false)) {
                     self.decided.insert(track_id, true);
                     self.published.insert(track_id, v);
-                    self.out.events.push(PtzEvent::HybridDecided { track_id, t_s, omni: c, hybrid: v.hybrid_class(c), votes: v });
+                    self.out.events.push(PtzEvent::HybridDecided { track_id, t_s, omni: c, hybrid: v.hybrid_class(&verdict, &self.cfg.hybrid_routing), votes: v });
                 }
             }
         }
@@ -853,7 +869,7 @@ impl<'m> PtzPipeline<'m> {
             return;
         }
         let omni = self.omni_class.get(&track_id).copied();
-        let hybrid = omni.and_then(|c| v.hybrid_class(c));
+        let hybrid = omni.and_then(|c| v.hybrid_class(&c, &self.cfg.hybrid_routing));
         self.decided.insert(track_id, omni.is_some());
         if omni.is_some() {
             self.published.insert(track_id, v);
@@ -873,7 +889,8 @@ impl<'m> PtzPipeline<'m> {
             .filter(|t| Some(t.id) == job_track || self.entered.contains(&t.id))
             .filter_map(|t| self.pixel_of_track(t, pose, w, h).map(|p| (t.id, p)))
             .collect();
-        let blobs: Vec<Rect> = self.fg.blobs().iter().map(|b| b.bbox).collect();
+        let fg_blobs: Vec<PtzBlob> = self.fg.blobs().to_vec();
+        let blobs: Vec<Rect> = fg_blobs.iter().map(|b| b.bbox).collect();
         let claims = associate(&cands, &blobs, self.cfg.assoc_margin);
         let mut job_seen = None;
         let job_in_view = cands.iter().any(|(id, _)| Some(*id) == job_track);
@@ -888,7 +905,7 @@ impl<'m> PtzPipeline<'m> {
             if !inside {
                 continue;
             }
-            if let (Some(a), true) = (self.classify_blob(frame, b, track_id)?, Some(track_id) == job_track) {
+            if let (Some(a), true) = (self.classify_blob(frame, fg_blobs[bi], track_id)?, Some(track_id) == job_track) {
                 self.job_votes += 1;
                 self.out.classified = Some((b, a));
             }
@@ -926,28 +943,29 @@ impl<'m> PtzPipeline<'m> {
     }
 
     /// Classifies one blob for `track_id` and adds its votes.
-    fn classify_blob(&mut self, frame: &BgrImage, bbox: Rect, track_id: u64) -> Result<Option<crate::classify::svm::PtzAnswer>, PtzLoopError> {
+    fn classify_blob(&mut self, frame: &BgrImage, blob: PtzBlob, track_id: u64) -> Result<Option<crate::classify::svm::PtzAnswer>, PtzLoopError> {
+        let bbox = blob.bbox;
+        let fill = blob.area_px / bbox.area().max(1.0);
         let speed_ratio = self.identity.ratio(track_id);
         let counted = !self.identity.doubted(track_id);
         if !counted {
-            self.out.votes_cast.push(CastVote { track_id, bbox, speed_ratio, counted, decisions: None });
+            self.out.votes_cast.push(CastVote { track_id, bbox, speed_ratio, counted, decisions: None, fill });
             return Ok(None);
         }
         let hw = bbox.h / bbox.w.max(1e-9);
         let route = self.models.decider.route(hw);
         let (pm, pm_d) = self.models.pedestrian_motorcycle.predict(&self.ex.extract_bgr(PtzRoute::PedestrianMotorcycle, frame, bbox)?)?;
         let (cvan, cv_d) = self.models.car_van.predict(&self.ex.extract_bgr(PtzRoute::CarVan, frame, bbox)?)?;
-        self.out.votes_cast.push(CastVote { track_id, bbox, speed_ratio, counted, decisions: Some([pm_d, cv_d]) });
+        self.out.votes_cast.push(CastVote { track_id, bbox, speed_ratio, counted, decisions: Some([pm_d, cv_d]), fill });
         let ptz_only = if route == PtzRoute::CarVan { cvan } else { pm };
-        let omni = self.omni_class.get(&track_id).copied();
-        let hybrid_route = omni.map(PtzRoute::for_class);
-        let hybrid = hybrid_route.map(|r| if r == PtzRoute::CarVan { cvan } else { pm });
         let v = self.votes.entry(track_id).or_default();
         v.frames += 1;
         v.ptz_only[ptz_only.index()] += 1;
         v.ped_moto_svm[pm.index()] += 1;
         v.car_van_svm[cvan.index()] += 1;
         v.decider_car_van += (route == PtzRoute::CarVan) as u32;
+        let hybrid_route = self.omni_class.get(&track_id).map(|o| v.hybrid_route(o, &self.cfg.hybrid_routing));
+        let hybrid = hybrid_route.map(|r| if r == PtzRoute::CarVan { cvan } else { pm });
         let answer = crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid };
         Ok(Some(answer))
     }
@@ -1402,15 +1420,32 @@ mod vote_tests {
         let v = |car_van: [u32; 4], ped_moto: [u32; 4]| PtzVotes { frames: 6, car_van_svm: car_van, ped_moto_svm: ped_moto, ..Default::default() };
         let (van, car, moto, ped) = (ObjectClass::Van, ObjectClass::Car, ObjectClass::Motorcycle, ObjectClass::Pedestrian);
         assert_eq!((van.index(), car.index(), moto.index(), ped.index()), (0, 1, 2, 3));
+        // An omni class on 9 votes of its own class (well above `min_omni_votes`).
+        let sure = |c: ObjectClass| {
+            let mut votes = [0; 4];
+            votes[c.index()] = 9;
+            OmniVerdict { class: c, votes }
+        };
+        let r = HybridRouting::default();
         let tied = v([3, 3, 0, 0], [0, 0, 3, 3]);
-        assert_eq!(tied.hybrid_class(car), Some(car));
-        assert_eq!(tied.hybrid_class(van), Some(van));
-        assert_eq!(tied.hybrid_class(ped), Some(ped));
-        assert_eq!(tied.hybrid_class(moto), Some(moto));
+        for c in [car, van, ped, moto] {
+            assert_eq!(tied.hybrid_class(&sure(c), &r), Some(c));
+        }
         let clear = v([4, 2, 0, 0], [0, 0, 1, 5]);
-        assert_eq!(clear.hybrid_class(car), Some(van));
-        assert_eq!(clear.hybrid_class(moto), Some(ped));
-        assert_eq!(v([0; 4], [0; 4]).hybrid_class(car), None);
+        assert_eq!(clear.hybrid_class(&sure(car), &r), Some(van));
+        assert_eq!(clear.hybrid_class(&sure(moto), &r), Some(ped));
+        assert_eq!(v([0; 4], [0; 4]).hybrid_class(&sure(car), &r), None);
+        // A "motorcycle" whose omni votes were mostly car/van goes to the car/van SVM; its
+        // ties go to the group's most-voted omni class (car).
+        let mixed = OmniVerdict { class: moto, votes: [7, 8, 8, 0] };
+        assert_eq!(tied.hybrid_route(&mixed, &r), PtzRoute::CarVan);
+        assert_eq!(tied.hybrid_class(&mixed, &r), Some(car));
+        assert_eq!(tied.hybrid_class(&mixed, &HybridRouting::PLAIN), Some(moto));
+        // A "motorcycle" on one omni vote: the decider's majority (car/van on 5 of 6) decides.
+        let thin = OmniVerdict { class: moto, votes: [0, 0, 1, 0] };
+        let seen_wide = PtzVotes { decider_car_van: 5, ..clear };
+        assert_eq!(seen_wide.hybrid_class(&thin, &r), Some(van));
+        assert_eq!(clear.hybrid_class(&thin, &r), Some(ped), "the decider said pedestrian/motorcycle");
     }
 }
 
@@ -1716,7 +1751,7 @@ mod follow_tests {
                     PtzEvent::VotesStopped { track_id: 7, speed_ratio, .. } => Some((k, *speed_ratio)),
                     _ => None,
                 }));
-                ptz.classify_blob(&frame, Rect::new(10.0, 10.0, 30.0, 20.0), 7).unwrap();
+                ptz.classify_blob(&frame, PtzBlob { bbox: Rect::new(10.0, 10.0, 30.0, 20.0), area_px: 600.0 }, 7).unwrap();
                 counted.push(ptz.out.votes_cast.last().is_some_and(|c| c.counted));
             }
             (stopped, counted, ptz.votes()[&7].frames)

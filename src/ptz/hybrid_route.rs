@@ -1,0 +1,114 @@
+//! Which SVM the hybrid answer takes: the omni side's pick (DESIGN §3), with two guards for
+//! an omni tally that is weak evidence for that pick.
+//!
+//! The choice is between two SVM groups (pedestrian/motorcycle, car/van), so the evidence for
+//! it is the omni votes summed per group, not the single most-voted class: a track voted
+//! car 8, van 7, motorcycle 8 left the region as a "motorcycle" (the tie went to the latest
+//! vote) although 15 of its 23 votes say car/van (sparse seed 217, object 64, a van). And an
+//! omni class decided on one or two frames (a fragment of a dark car entering the region as a
+//! 9x8 px box) says little about the object; the PTZ's own H/W decider, voting on the same
+//! object in side view, is the better judge then (sparse seed 202, object 49).
+
+use crate::class::ObjectClass;
+use crate::classify::svm::PtzRoute;
+
+/// The omni side's answer for a track: its decided class and the kNN votes behind it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OmniVerdict {
+    pub class: ObjectClass,
+    /// Votes per class, index [`ObjectClass::index`].
+    pub votes: [u32; 4],
+}
+
+impl OmniVerdict {
+    /// Total omni votes of one SVM group.
+    fn group_votes(&self, route: PtzRoute) -> u32 {
+        ObjectClass::ALL.iter().filter(|c| PtzRoute::for_class(**c) == route).map(|c| self.votes[c.index()]).sum()
+    }
+
+    /// The class of `route`'s group the omni side prefers: its decided class when that is in
+    /// the group, else the group's most-voted class (a tie to the first in index order).
+    pub fn preferred_in(&self, route: PtzRoute) -> ObjectClass {
+        if PtzRoute::for_class(self.class) == route {
+            return self.class;
+        }
+        let group = ObjectClass::ALL.into_iter().filter(|c| PtzRoute::for_class(*c) == route);
+        group.rev().max_by_key(|c| self.votes[c.index()]).unwrap_or(self.class)
+    }
+}
+
+/// How the hybrid route is chosen from the omni verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HybridRouting {
+    /// Route by the omni votes summed per SVM group (a tie: the decided class's group) instead
+    /// of by the decided class alone.
+    pub by_group_votes: bool,
+    /// An omni verdict on fewer votes than this leaves the route to the PTZ's H/W decider
+    /// (its majority over the object's PTZ frames); 0: never.
+    pub min_omni_votes: u32,
+}
+
+impl Default for HybridRouting {
+    fn default() -> Self {
+        Self { by_group_votes: true, min_omni_votes: 3 }
+    }
+}
+
+impl HybridRouting {
+    /// The paper's rule: the decided omni class alone picks the SVM.
+    pub const PLAIN: HybridRouting = HybridRouting { by_group_votes: false, min_omni_votes: 0 };
+
+    /// The SVM group for an object with this omni verdict, given `decider` (the route the H/W
+    /// decider picked most often over its PTZ frames, if it had any).
+    pub fn route(&self, omni: &OmniVerdict, decider: Option<PtzRoute>) -> PtzRoute {
+        let total: u32 = omni.votes.iter().sum();
+        if let Some(d) = decider.filter(|_| total < self.min_omni_votes) {
+            return d;
+        }
+        let by_class = PtzRoute::for_class(omni.class);
+        if !self.by_group_votes {
+            return by_class;
+        }
+        let (cv, pm) = (omni.group_votes(PtzRoute::CarVan), omni.group_votes(PtzRoute::PedestrianMotorcycle));
+        match cv.cmp(&pm) {
+            std::cmp::Ordering::Greater => PtzRoute::CarVan,
+            std::cmp::Ordering::Less => PtzRoute::PedestrianMotorcycle,
+            std::cmp::Ordering::Equal => by_class,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ObjectClass::*;
+    use PtzRoute::*;
+
+    fn verdict(class: ObjectClass, van: u32, car: u32, moto: u32, ped: u32) -> OmniVerdict {
+        OmniVerdict { class, votes: [van, car, moto, ped] }
+    }
+
+    #[test]
+    fn the_group_with_more_omni_votes_picks_the_svm() {
+        let r = HybridRouting::default();
+        // Seed 217's van: "motorcycle" on a tie, but 15 of 23 votes for car/van.
+        let v = verdict(Motorcycle, 7, 8, 8, 0);
+        assert_eq!(r.route(&v, Some(PedestrianMotorcycle)), CarVan);
+        assert_eq!(HybridRouting::PLAIN.route(&v, Some(PedestrianMotorcycle)), PedestrianMotorcycle);
+        assert_eq!(v.preferred_in(CarVan), Car, "the group's most-voted class breaks SVM ties");
+        assert_eq!(v.preferred_in(PedestrianMotorcycle), Motorcycle);
+        // A group tie stays with the decided class.
+        assert_eq!(r.route(&verdict(Pedestrian, 0, 3, 0, 3), Some(CarVan)), PedestrianMotorcycle);
+        assert_eq!(verdict(Van, 2, 2, 9, 9).preferred_in(PedestrianMotorcycle), Motorcycle, "a tie to the first in index order");
+    }
+
+    #[test]
+    fn a_verdict_on_too_few_votes_leaves_the_route_to_the_decider() {
+        let r = HybridRouting::default();
+        let one = verdict(Motorcycle, 0, 0, 1, 0);
+        assert_eq!(r.route(&one, Some(CarVan)), CarVan);
+        assert_eq!(r.route(&one, None), PedestrianMotorcycle, "no PTZ frame: the omni pick");
+        assert_eq!(r.route(&verdict(Motorcycle, 0, 0, 3, 0), Some(CarVan)), PedestrianMotorcycle, "three votes are enough");
+        assert_eq!(HybridRouting { min_omni_votes: 0, ..r }.route(&one, Some(CarVan)), PedestrianMotorcycle);
+    }
+}
