@@ -20,7 +20,7 @@
 //!   at most once per frame; a busy encoder makes the loop skip a frame, never wait.
 //!
 //! Without a LUT or without the PTZ models the actor falls back to placeholder steering
-//! ([`PtzActor::steer`], with a warning at start-up): it aims at the served track's centroid
+//! (`PtzActor::steer`, with a warning at start-up): it aims at the served track's centroid
 //! through the LUT (or, on the simulated site without a LUT file, the simulator's own geometry — a
 //! documented fallback that a real site does not have), zooms by the zoom law while following,
 //! ends a classify job when its object leaves the region, and classifies nothing.

@@ -40,7 +40,7 @@ pub fn load_toml<T: DeserializeOwned>(path: &Path, sets: &[String]) -> Result<T,
     from_str(&text, &path.display().to_string(), sets)
 }
 
-/// As [`load_toml`] from text; `origin` names the source in errors (a file name or "<test>").
+/// As [`load_toml`] from text; `origin` names the source in errors (a file name or `"<test>"`).
 pub fn from_str<T: DeserializeOwned>(
     text: &str,
     origin: &str,

@@ -20,7 +20,7 @@
 //!
 //! 1. per image row, one 8-lane pass gives every pixel's gradient, magnitude, OpenCV's
 //!    `fastAtan2` polynomial angle in bins and its split between the two nearest bins (a lower
-//!    bin *slot* and two votes; bin slots make the two bins adjacent, see [`SLOTS`]);
+//!    bin *slot* and two votes; bin slots make the two bins adjacent, see `SLOTS`);
 //! 2. each pixel adds its two votes, times the four vertical kernels' weights at its row, into
 //!    its column's `[slot][ky]` sums for the cell row (one 8-float multiply-add, the two slots
 //!    being adjacent);

@@ -1,5 +1,5 @@
 //! `GET /metrics` in the Prometheus text format, written by hand from the snapshots and the
-//! service's [`Metrics`] counters (no global recorder: each running service has its own).
+//! service's [`Metrics`](crate::dashboard::hub::Metrics) counters (no global recorder: each running service has its own).
 
 use super::hub::{Camera, Hub, LoopHealth};
 use crate::class::ObjectClass;

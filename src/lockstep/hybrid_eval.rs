@@ -6,9 +6,10 @@
 //! exposure. Per ground-truth object that crossed the region, its track is the one omni scoring
 //! matched to it most often (so omni, PTZ-only and hybrid are scored on the same objects), and:
 //! - **PTZ-only** class: the vote of the SVM the H/W decider picked, over that track's PTZ frames;
-//! - **hybrid** class: the vote of the SVM the track's final omni class picks;
-//! - **wrong_svm**: the route used (decider majority for PTZ-only, omni class for hybrid) differs
-//!   from the true class's route. Objects the PTZ never classified are unclassified.
+//! - **hybrid** class: the vote of the SVM the track's final omni verdict picks (its class and
+//!   the kNN votes behind it, [`HybridRouting`] as the loop was configured);
+//! - **wrong_svm**: the route used (decider majority for PTZ-only, the hybrid route for hybrid)
+//!   differs from the true class's route. Objects the PTZ never classified are unclassified.
 //!
 //! **Follow** (only with a target class): every PTZ frame while the job is `Follow` counts; the
 //! followed track's object is the one omni scoring matched it to in most frames (two objects can

@@ -41,7 +41,8 @@
 //! frames) and switches neither check sees (≈ 5 %).
 //!
 //! Votes: every classified frame records the PTZ-only answer (SVM picked by the H/W decider) and
-//! the answers of *both* SVMs, so the hybrid answer (SVM picked by the omni class) can be decided
+//! the answers of *both* SVMs, so the hybrid answer (SVM picked by the omni verdict,
+//! [`HybridRouting`]) can be decided
 //! when the omni class becomes known — usually after the PTZ has seen the object, since the omni
 //! class is final only when the track leaves the region. Once that answer is published
 //! ([`PtzEvent::PtzClassified`] with an omni class, or [`PtzEvent::HybridDecided`]) its tally
@@ -485,8 +486,9 @@ pub struct CastVote {
     /// Decision values of the pedestrian/motorcycle and the car/van SVM (> 0: the route's
     /// positive class), when counted.
     pub decisions: Option<[f64; 2]>,
-    /// Foreground pixels over the box's area: two objects merged in the view leave an
-    /// emptier box than one object's silhouette.
+    /// Foreground pixels over the box's area, for the diagnosis (measured: it does not tell a
+    /// blob of two merged objects from one object's; README, "the omni votes of each SVM
+    /// group").
     pub fill: f64,
 }
 
@@ -541,7 +543,7 @@ pub struct PtzPipeline<'m> {
     last_seen: BTreeMap<u64, u64>,
     frame: u64,
     /// Each decided track's omni verdict.
-    omni_class: BTreeMap<u64, OmniVerdict>,
+    omni_verdicts: BTreeMap<u64, OmniVerdict>,
     /// Whether each decided track is still on its object (`vote_speed_ratio`).
     identity: IdentityWatch,
     decided: BTreeMap<u64, bool>,
@@ -596,7 +598,7 @@ impl<'m> PtzPipeline<'m> {
             entered: BTreeSet::new(),
             last_seen: BTreeMap::new(),
             frame: 0,
-            omni_class: BTreeMap::new(),
+            omni_verdicts: BTreeMap::new(),
             identity: IdentityWatch::new(cfg.vote_speed_ratio),
             decided: BTreeMap::new(),
             published: BTreeMap::new(),
@@ -772,7 +774,7 @@ impl<'m> PtzPipeline<'m> {
         for e in &omni.events {
             if let OmniEvent::Classified { track_id, class: Some(c), votes, .. } = *e {
                 let verdict = OmniVerdict { class: c, votes };
-                self.omni_class.insert(track_id, verdict);
+                self.omni_verdicts.insert(track_id, verdict);
                 if let Some(v) = omni.tracks.iter().find(|t| t.id == track_id).and_then(|t| self.ground_speed(t)) {
                     self.identity.decided(track_id, v);
                 }
@@ -802,7 +804,7 @@ impl<'m> PtzPipeline<'m> {
         }
         if let Some(cap) = self.cfg.vote_retention {
             keep_newest(&mut self.votes, cap);
-            keep_newest(&mut self.omni_class, cap);
+            keep_newest(&mut self.omni_verdicts, cap);
             self.identity.keep_newest(cap);
             keep_newest(&mut self.decided, cap);
             keep_newest(&mut self.published, cap);
@@ -868,7 +870,7 @@ impl<'m> PtzPipeline<'m> {
         if self.decided.contains_key(&track_id) {
             return;
         }
-        let omni = self.omni_class.get(&track_id).copied();
+        let omni = self.omni_verdicts.get(&track_id).copied();
         let hybrid = omni.and_then(|c| v.hybrid_class(&c, &self.cfg.hybrid_routing));
         self.decided.insert(track_id, omni.is_some());
         if omni.is_some() {
@@ -964,7 +966,7 @@ impl<'m> PtzPipeline<'m> {
         v.ped_moto_svm[pm.index()] += 1;
         v.car_van_svm[cvan.index()] += 1;
         v.decider_car_van += (route == PtzRoute::CarVan) as u32;
-        let hybrid_route = self.omni_class.get(&track_id).map(|o| v.hybrid_route(o, &self.cfg.hybrid_routing));
+        let hybrid_route = self.omni_verdicts.get(&track_id).map(|o| v.hybrid_route(o, &self.cfg.hybrid_routing));
         let hybrid = hybrid_route.map(|r| if r == PtzRoute::CarVan { cvan } else { pm });
         let answer = crate::classify::svm::PtzAnswer { hw, ptz_only_route: route, ptz_only, hybrid_route, hybrid };
         Ok(Some(answer))
@@ -1788,9 +1790,9 @@ mod follow_tests {
         };
         let kept = run(Some(8), &mut driver);
         assert_eq!(kept.votes().keys().copied().collect::<Vec<_>>(), (43..=50).collect::<Vec<u64>>());
-        assert_eq!((kept.omni_class.len(), kept.decided.len()), (8, 8));
+        assert_eq!((kept.omni_verdicts.len(), kept.decided.len()), (8, 8));
         let all = run(None, &mut driver);
-        assert_eq!((all.votes().len(), all.omni_class.len()), (50, 50));
+        assert_eq!((all.votes().len(), all.omni_verdicts.len()), (50, 50));
         assert!(PtzLoopConfig { vote_retention: Some(0), ..Default::default() }.validate().is_err());
     }
 
