@@ -58,6 +58,7 @@ use crate::class::ObjectClass;
 use crate::driver::PtzPose;
 use crate::geom::Point2;
 use crate::mapping::zoom::ZoomLaw;
+use crate::ptz::hybrid_route::HybridRouting;
 use crate::ptz::scheduler::{SchedulePolicy, SchedulerConfig};
 use crate::settings::{self, SettingsError};
 use crate::source::{Backoff, FrameFit, SourceSettings, SourceSpec};
@@ -288,7 +289,7 @@ pub struct PtzConfig {
     /// `None`: every PTZ vote counts (`PtzLoopConfig::vote_speed_ratio`).
     pub vote_speed_ratio: Option<f64>,
     /// How the omni verdict picks the hybrid answer's SVM.
-    pub hybrid_routing: crate::ptz::hybrid_route::HybridRouting,
+    pub hybrid_routing: HybridRouting,
     /// `None`: the simulated rig's home pose.
     pub home: Option<PtzPose>,
 }
@@ -541,6 +542,8 @@ impl Config {
             Some(r) if r.is_finite() && r > 1.0 => Some(r),
             Some(r) => return Err(invalid("ptz.vote_speed_ratio", format!("{r} must be > 1 (or 0: off)"))),
         };
+        let d = HybridRouting::default();
+        let hybrid_routing = HybridRouting { by_group_votes: p.hybrid_by_group_votes.unwrap_or(d.by_group_votes), min_omni_votes: p.hybrid_min_omni_votes.unwrap_or(d.min_omni_votes) };
         if let Some(h) = p.home.filter(|h| !(h.iter().all(|v| v.is_finite()) && h[2] >= 1.0)) {
             return Err(invalid("ptz.home", format!("{h:?} must be [pan_deg, tilt_deg, zoom ≥ 1], finite")));
         }
@@ -559,13 +562,7 @@ impl Config {
                 hfov_deg: p.hfov_deg,
                 mount_height_m: p.mount_height_m,
                 vote_speed_ratio,
-                hybrid_routing: {
-                    let d = crate::ptz::hybrid_route::HybridRouting::default();
-                    crate::ptz::hybrid_route::HybridRouting {
-                        by_group_votes: p.hybrid_by_group_votes.unwrap_or(d.by_group_votes),
-                        min_omni_votes: p.hybrid_min_omni_votes.unwrap_or(d.min_omni_votes),
-                    }
-                },
+                hybrid_routing,
                 home: p.home.map(|[pan, tilt, zoom]| PtzPose::new(pan, tilt, zoom)),
             },
             stream: StreamConfig { jpeg_quality, ptz_max_width },
@@ -726,7 +723,6 @@ mod tests {
         assert_eq!(c.ptz.vote_speed_ratio, Some(5.0), "on by default");
         assert_eq!(parse("[ptz]\nvote_speed_ratio = 0").unwrap().ptz.vote_speed_ratio, None);
         assert_eq!(parse("[ptz]\nvote_speed_ratio = 8").unwrap().ptz.vote_speed_ratio, Some(8.0));
-        use crate::ptz::hybrid_route::HybridRouting;
         assert_eq!(c.ptz.hybrid_routing, HybridRouting::default());
         assert_eq!(parse("[ptz]\nhybrid_by_group_votes = false\nhybrid_min_omni_votes = 0").unwrap().ptz.hybrid_routing, HybridRouting::PLAIN);
         assert!(parse("[ptz]\nhybrid_min_omni_votes = -1").is_err());
