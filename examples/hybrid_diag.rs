@@ -55,6 +55,7 @@ fn tweak(p: &mut HybridEvalParams, arg: &str) -> Result<(), Box<dyn std::error::
         "vote_speed_ratio" => c.vote_speed_ratio = if v == "off" { None } else { Some(f()?) },
         "hybrid_by_group_votes" => c.hybrid_routing.by_group_votes = v.parse()?,
         "hybrid_min_omni_votes" => c.hybrid_routing.min_omni_votes = v.parse()?,
+        "hybrid_omni_weight" => c.hybrid_routing.omni_weight = v.parse()?,
         "follow_pedestrian_max_speed_m_s" => c.follow_pedestrian_max_speed_m_s = f()?,
         "follow_speed_window" => c.follow_speed_window = v.parse()?,
         "follow_reversal_window" => c.follow_reversal_window = v.parse()?,

@@ -30,6 +30,7 @@
 //! vote_speed_ratio = 5.0       # a decided track whose speed changes this much stops voting (0: off)
 //! hybrid_by_group_votes = true # the omni votes summed per SVM group pick the hybrid SVM
 //! hybrid_min_omni_votes = 3    # an omni class on fewer votes leaves the SVM to the H/W decider (0: off)
+//! hybrid_omni_weight = 0.7     # weight of an omni vote against a PTZ vote within the group (0: the SVM alone)
 //!
 //! [stream]
 //! jpeg_quality = 75
@@ -157,6 +158,8 @@ pub struct RawPtz {
     pub hybrid_by_group_votes: Option<bool>,
     /// `HybridRouting::min_omni_votes` (0: off).
     pub hybrid_min_omni_votes: Option<u32>,
+    /// `HybridRouting::omni_weight` (0: the SVM alone, as in the paper).
+    pub hybrid_omni_weight: Option<f64>,
     /// The pose the loop sends the PTZ to when idle: [pan_deg, tilt_deg, zoom].
     pub home: Option<[f64; 3]>,
     /// Overrides the LUT file's zoom law.
@@ -543,7 +546,16 @@ impl Config {
             Some(r) => return Err(invalid("ptz.vote_speed_ratio", format!("{r} must be > 1 (or 0: off)"))),
         };
         let d = HybridRouting::default();
-        let hybrid_routing = HybridRouting { by_group_votes: p.hybrid_by_group_votes.unwrap_or(d.by_group_votes), min_omni_votes: p.hybrid_min_omni_votes.unwrap_or(d.min_omni_votes) };
+        let omni_weight = match p.hybrid_omni_weight {
+            None => d.omni_weight,
+            Some(w) if w.is_finite() && (0.0..=100.0).contains(&w) => w,
+            Some(w) => return Err(invalid("ptz.hybrid_omni_weight", format!("{w} must be in [0, 100] (0: the SVM alone)"))),
+        };
+        let hybrid_routing = HybridRouting {
+            by_group_votes: p.hybrid_by_group_votes.unwrap_or(d.by_group_votes),
+            min_omni_votes: p.hybrid_min_omni_votes.unwrap_or(d.min_omni_votes),
+            omni_weight,
+        };
         if let Some(h) = p.home.filter(|h| !(h.iter().all(|v| v.is_finite()) && h[2] >= 1.0)) {
             return Err(invalid("ptz.home", format!("{h:?} must be [pan_deg, tilt_deg, zoom ≥ 1], finite")));
         }
@@ -724,7 +736,10 @@ mod tests {
         assert_eq!(parse("[ptz]\nvote_speed_ratio = 0").unwrap().ptz.vote_speed_ratio, None);
         assert_eq!(parse("[ptz]\nvote_speed_ratio = 8").unwrap().ptz.vote_speed_ratio, Some(8.0));
         assert_eq!(c.ptz.hybrid_routing, HybridRouting::default());
-        assert_eq!(parse("[ptz]\nhybrid_by_group_votes = false\nhybrid_min_omni_votes = 0").unwrap().ptz.hybrid_routing, HybridRouting::PLAIN);
+        assert_eq!(parse("[ptz]\nhybrid_by_group_votes = false\nhybrid_min_omni_votes = 0\nhybrid_omni_weight = 0").unwrap().ptz.hybrid_routing, HybridRouting::PLAIN);
+        assert_eq!(parse("[ptz]\nhybrid_omni_weight = 1.5").unwrap().ptz.hybrid_routing.omni_weight, 1.5);
+        let e = parse("[ptz]\nhybrid_omni_weight = -1").unwrap_err().to_string();
+        assert!(e.contains("hybrid_omni_weight"), "{e}");
         assert!(parse("[ptz]\nhybrid_min_omni_votes = -1").is_err());
         assert!(parse("[omni]\ncolour = true").unwrap().omni.colour);
         let e = parse("[omni]\ncolour = \"yes\"").unwrap_err().to_string();

@@ -325,6 +325,10 @@ struct EvalJson {
     ptz_only: Option<serde_json::Value>,
     #[serde(skip_serializing_if = "Option::is_none")]
     hybrid: Option<serde_json::Value>,
+    /// The paper's hybrid rule on the same votes (the decided omni class picks the SVM, which
+    /// alone decides).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    hybrid_paper: Option<serde_json::Value>,
     /// Hybrid where the PTZ voted, omni otherwise: the class the system reports.
     #[serde(skip_serializing_if = "Option::is_none")]
     system: Option<serde_json::Value>,
@@ -419,6 +423,7 @@ pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bo
         timing,
         ptz_only: h.as_ref().map(|h| classification_json(&h.ptz_only.classification, Some(h.ptz_only.wrong_svm))),
         hybrid: h.as_ref().map(|h| classification_json(&h.hybrid.classification, Some(h.hybrid.wrong_svm))),
+        hybrid_paper: h.as_ref().map(|h| classification_json(&h.hybrid_paper.classification, Some(h.hybrid_paper.wrong_svm))),
         system: h.as_ref().map(|h| classification_json(&h.system, None)),
         follow: h.as_ref().and_then(|h| h.follow).map(|f| json!(f)),
         lead: h.as_ref().map(|_| hybrid.lead.clone()),
@@ -433,6 +438,7 @@ pub fn eval(scenario: &ScenarioArgs, omni: &OmniArgs, seconds: f64, json_out: bo
         if let Some(h) = &h {
             matrices.push(section("PTZ-only", &h.ptz_only.classification, Some(h.ptz_only.wrong_svm)));
             matrices.push(section("hybrid", &h.hybrid.classification, Some(h.hybrid.wrong_svm)));
+            matrices.push(section("hybrid, the paper's rule", &h.hybrid_paper.classification, Some(h.hybrid_paper.wrong_svm)));
             matrices.push(section("system (hybrid, else omni)", &h.system, None));
         }
         let page = EvalReportPage {

@@ -236,6 +236,9 @@ pub struct HybridEvalReport {
     pub omni: OmniEvalReport,
     pub ptz_only: RouteScore,
     pub hybrid: RouteScore,
+    /// The paper's hybrid rule ([`HybridRouting::PLAIN`]: the decided omni class picks the SVM,
+    /// whose votes alone decide) on the same objects and votes, for comparison.
+    pub hybrid_paper: RouteScore,
     /// The class the system reports per object: the hybrid answer where the PTZ voted, else the
     /// omni one (objects the PTZ never saw keep their first classification).
     pub system: ConfusionReport,
@@ -418,6 +421,7 @@ pub fn evaluate_hybrid_with(
     // The answers as published (a tally frozen at its hybrid answer), not the frames after.
     let votes: BTreeMap<u64, PtzVotes> = ptz.votes().keys().filter_map(|&t| ptz.answer_votes(t).map(|v| (t, *v))).collect();
     let (per_object, ptz_only, hybrid, system) = score_routes(&omni_report, &votes, &diag, &cfg.hybrid_routing);
+    let (_, _, hybrid_paper, _) = score_routes(&omni_report, &votes, &diag, &HybridRouting::PLAIN);
     let scored: std::collections::BTreeSet<u64> = per_object.iter().filter_map(|o| o.track).collect();
     let other_tracks = diag.schedule.iter().filter(|(t, _)| !scored.contains(t)).map(|(t, e)| (*t, e.clone())).collect();
     let (follow, follow_trace) = match params.target_class {
@@ -431,6 +435,7 @@ pub fn evaluate_hybrid_with(
         omni: omni_report,
         ptz_only,
         hybrid,
+        hybrid_paper,
         system,
         follow,
         follow_trace,

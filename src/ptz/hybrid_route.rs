@@ -8,6 +8,15 @@
 //! omni class decided on one or two frames (a fragment of a dark car entering the region as a
 //! 9x8 px box) says little about the object; the PTZ's own H/W decider, voting on the same
 //! object in side view, is the better judge then (sparse seed 202, object 49).
+//!
+//! Within the chosen group the paper lets the SVM alone decide. Here the omni side's votes for
+//! the group's two classes weigh in too ([`HybridRouting::omni_weight`]): the answer is the
+//! sign of `w·ln((o₁+1)/(o₂+1)) + ln((p₁+1)/(p₂+1))`, the omni and the SVM vote counts for the
+//! two classes, a naive-Bayes sum of both cameras' evidence. Most wrong hybrid answers on the
+//! dense test runs were the SVM outvoting a right omni class on PTZ views of two merged
+//! vehicles, or of one cut by the frame, while the omni tally was clear (van 36 to car 13);
+//! a clear PTZ tally on a clean view still overrules a hesitant omni one (README, "the omni
+//! votes weigh in within the group").
 
 use crate::class::ObjectClass;
 use crate::classify::svm::PtzRoute;
@@ -37,8 +46,8 @@ impl OmniVerdict {
     }
 }
 
-/// How the hybrid route is chosen from the omni verdict.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How the hybrid route is chosen from the omni verdict, and the class within it.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HybridRouting {
     /// Route by the omni votes summed per SVM group (a tie: the decided class's group) instead
     /// of by the decided class alone.
@@ -46,17 +55,41 @@ pub struct HybridRouting {
     /// An omni verdict on fewer votes than this leaves the route to the PTZ's H/W decider
     /// (its majority over the object's PTZ frames); 0: never.
     pub min_omni_votes: u32,
+    /// Weight of one omni vote against one PTZ (SVM) vote for the class within the group
+    /// (module docs); 0: the SVM alone, as in the paper.
+    pub omni_weight: f64,
 }
 
 impl Default for HybridRouting {
     fn default() -> Self {
-        Self { by_group_votes: true, min_omni_votes: 3 }
+        Self { by_group_votes: true, min_omni_votes: 3, omni_weight: 0.7 }
     }
 }
 
 impl HybridRouting {
     /// The paper's rule: the decided omni class alone picks the SVM.
-    pub const PLAIN: HybridRouting = HybridRouting { by_group_votes: false, min_omni_votes: 0 };
+    pub const PLAIN: HybridRouting = HybridRouting { by_group_votes: false, min_omni_votes: 0, omni_weight: 0.0 };
+
+    /// The class within `route`'s group from the omni verdict and the group's SVM votes
+    /// (`svm`, index [`ObjectClass::index`]); `None` without an SVM vote. A tie (and, with
+    /// `omni_weight` 0, an SVM tie) goes to the omni side's class in the group.
+    pub fn class_in(&self, route: PtzRoute, omni: &OmniVerdict, svm: &[u32; 4]) -> Option<ObjectClass> {
+        let mut group = ObjectClass::ALL.into_iter().filter(|c| PtzRoute::for_class(*c) == route);
+        let (Some(a), Some(b)) = (group.next(), group.next()) else { return None };
+        let (pa, pb) = (svm[a.index()], svm[b.index()]);
+        if pa + pb == 0 {
+            return None;
+        }
+        let ln_ratio = |x: u32, y: u32| ((x as f64 + 1.0) / (y as f64 + 1.0)).ln();
+        let score = self.omni_weight * ln_ratio(omni.votes[a.index()], omni.votes[b.index()]) + ln_ratio(pa, pb);
+        Some(if score > 1e-9 {
+            a
+        } else if score < -1e-9 {
+            b
+        } else {
+            omni.preferred_in(route)
+        })
+    }
 
     /// The SVM group for an object with this omni verdict, given `decider` (the route the H/W
     /// decider picked most often over its PTZ frames, if it had any).
@@ -100,6 +133,21 @@ mod tests {
         // A group tie stays with the decided class.
         assert_eq!(r.route(&verdict(Pedestrian, 0, 3, 0, 3), Some(CarVan)), PedestrianMotorcycle);
         assert_eq!(verdict(Van, 2, 2, 9, 9).preferred_in(PedestrianMotorcycle), Motorcycle, "a tie to the first in index order");
+    }
+
+    #[test]
+    fn a_clear_omni_tally_outweighs_a_close_svm_one_and_not_a_clear_one() {
+        let r = HybridRouting::default();
+        let vans = verdict(Van, 44, 3, 0, 0);
+        // Dense 227: 137, a van seen merged with a car in most PTZ frames: 10 van to 20 car.
+        assert_eq!(r.class_in(CarVan, &vans, &[10, 20, 0, 0]), Some(Van));
+        assert_eq!(HybridRouting::PLAIN.class_in(CarVan, &vans, &[10, 20, 0, 0]), Some(Car), "the paper: the SVM alone");
+        // A clear SVM tally on a hesitant omni one: the SVM.
+        assert_eq!(r.class_in(CarVan, &verdict(Van, 9, 7, 0, 0), &[1, 12, 0, 0]), Some(Car));
+        assert_eq!(r.class_in(CarVan, &vans, &[0, 40, 0, 0]), Some(Car));
+        // No SVM vote: no answer; an exact tie: the omni side's class in the group.
+        assert_eq!(r.class_in(CarVan, &vans, &[0, 0, 5, 0]), None);
+        assert_eq!(r.class_in(PedestrianMotorcycle, &verdict(Motorcycle, 0, 0, 4, 4), &[0, 0, 3, 3]), Some(Motorcycle));
     }
 
     #[test]

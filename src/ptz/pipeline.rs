@@ -400,22 +400,17 @@ impl PtzVotes {
     pub fn hybrid_route(&self, omni: &OmniVerdict, routing: &HybridRouting) -> PtzRoute {
         routing.route(omni, (self.frames > 0).then(|| self.ptz_only_route()))
     }
-    /// The hybrid answer: the vote of the SVM the omni side picks. A tie that includes the
-    /// omni side's class in that group goes to it (the omni side chose this SVM, and the SVM
-    /// did not decide), not to whichever class comes first in the index order.
+    /// The hybrid answer: the votes of the SVM the omni side picks, with the omni votes for
+    /// that group's classes weighed in ([`HybridRouting::class_in`]). A tie goes to the omni
+    /// side's class in that group (the omni side chose this SVM, and the SVM did not decide),
+    /// not to whichever class comes first in the index order.
     pub fn hybrid_class(&self, omni: &OmniVerdict, routing: &HybridRouting) -> Option<ObjectClass> {
         let route = self.hybrid_route(omni, routing);
         let v = match route {
             PtzRoute::PedestrianMotorcycle => &self.ped_moto_svm,
             PtzRoute::CarVan => &self.car_van_svm,
         };
-        let prefer = omni.preferred_in(route);
-        let top = v.iter().copied().max().unwrap_or(0);
-        if top > 0 && v[prefer.index()] == top {
-            Some(prefer)
-        } else {
-            argmax(v)
-        }
+        routing.class_in(route, omni, v)
     }
     /// The route the PTZ-only decider picked most often.
     pub fn ptz_only_route(&self) -> PtzRoute {
@@ -1433,9 +1428,13 @@ mod vote_tests {
         for c in [car, van, ped, moto] {
             assert_eq!(tied.hybrid_class(&sure(c), &r), Some(c));
         }
-        let clear = v([4, 2, 0, 0], [0, 0, 1, 5]);
+        let clear = v([12, 1, 0, 0], [0, 0, 1, 12]);
         assert_eq!(clear.hybrid_class(&sure(car), &r), Some(van));
         assert_eq!(clear.hybrid_class(&sure(moto), &r), Some(ped));
+        // A close SVM tally against a sure omni class: the omni votes weigh more.
+        let close = v([4, 2, 0, 0], [0, 0, 1, 5]);
+        assert_eq!(close.hybrid_class(&sure(car), &r), Some(car));
+        assert_eq!(close.hybrid_class(&sure(car), &HybridRouting::PLAIN), Some(van), "the paper: the SVM alone");
         assert_eq!(v([0; 4], [0; 4]).hybrid_class(&sure(car), &r), None);
         // A "motorcycle" whose omni votes were mostly car/van goes to the car/van SVM; its
         // ties go to the group's most-voted omni class (car).
