@@ -268,6 +268,8 @@ mod hybrid {
         let total = r.omni.classification.total;
         assert!(total >= 3, "{total} crossing objects");
         assert_eq!((r.ptz_only.classification.total, r.hybrid.classification.total), (total, total));
+        // The paper's rule answers on the same objects (both SVMs vote on every frame).
+        assert_eq!((r.hybrid_paper.classification.total, r.hybrid_paper.classification.classified), (total, r.hybrid.classification.classified));
         assert_eq!(r.per_object.len() as u64, total);
         assert!(r.ptz_only.classification.classified >= 1, "the PTZ classified nothing: {:?}", r.per_object);
         // The hybrid answer exists only with an omni class and a PTZ vote, and its route is the
