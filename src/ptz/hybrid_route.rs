@@ -16,7 +16,8 @@
 //! dense test runs were the SVM outvoting a right omni class on PTZ views of two merged
 //! vehicles, or of one cut by the frame, while the omni tally was clear (van 36 to car 13);
 //! a clear PTZ tally on a clean view still overrules a hesitant omni one (README, "the omni
-//! votes weigh in within the group").
+//! votes weigh in within the group"). Each side enters as a ratio of its counts, so the two
+//! cameras' frame rates hardly matter (only through the +1 on short tallies).
 
 use crate::class::ObjectClass;
 use crate::classify::svm::PtzRoute;
