@@ -12,12 +12,13 @@
 //! Within the chosen group the paper lets the SVM alone decide. Here the omni side's votes for
 //! the group's two classes weigh in too ([`HybridRouting::omni_weight`]): the answer is the
 //! sign of `w·ln((o₁+1)/(o₂+1)) + ln((p₁+1)/(p₂+1))`, the omni and the SVM vote counts for the
-//! two classes, a naive-Bayes sum of both cameras' evidence. Most wrong hybrid answers on the
-//! dense test runs were the SVM outvoting a right omni class on PTZ views of two merged
-//! vehicles, or of one cut by the frame, while the omni tally was clear (van 36 to car 13);
-//! a clear PTZ tally on a clean view still overrules a hesitant omni one (README, "the omni
-//! votes weigh in within the group"). Each side enters as a ratio of its counts, so the two
-//! cameras' frame rates hardly matter (only through the +1 on short tallies).
+//! two classes, a naive-Bayes sum of both cameras' evidence. Of the 25 wrong dense hybrid
+//! answers before it, 17 had the omni class right and the SVM had outvoted it on PTZ views of
+//! two merged vehicles, of the vehicle beside it, or of a car cut by a lamp post or seen
+//! end-on, while the omni tally was clear (dense 227: 137, a van: omni van 44 to car 3, SVM car
+//! 20 to van 10). A clear PTZ tally still overrules a hesitant omni one (README, "the omni votes
+//! weigh in within the group"). Each side enters as a ratio of its counts, so the two cameras'
+//! frame rates hardly matter (only through the +1 on short tallies).
 
 use crate::class::ObjectClass;
 use crate::classify::svm::PtzRoute;
@@ -68,7 +69,7 @@ impl Default for HybridRouting {
 }
 
 impl HybridRouting {
-    /// The paper's rule: the decided omni class alone picks the SVM.
+    /// The paper's rule: the decided omni class alone picks the SVM, whose votes alone decide.
     pub const PLAIN: HybridRouting = HybridRouting { by_group_votes: false, min_omni_votes: 0, omni_weight: 0.0 };
 
     /// The class within `route`'s group from the omni verdict and the group's SVM votes
