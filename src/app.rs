@@ -42,7 +42,7 @@ use crate::lockstep::omni_config_for;
 use crate::mapping::lut::{Lookup, Lut};
 use crate::mapping::zoom::ZoomLaw;
 use crate::omni::pipeline::{OmniError, OmniEvent, OmniFrame, OmniPipeline, StageTimes};
-use crate::ptz::pipeline::{PtzEvent, PtzLoopConfig, PtzLoopError, PtzPipeline};
+use crate::ptz::pipeline::{PtzEvent, PtzLoopConfig, PtzLoopError, PtzPipeline, PtzVotes};
 use crate::ptz::scheduler::{Job, ScheduleEvent, Scheduler, SchedulerError};
 use crate::sim::camera::{FisheyeCamera, PtzRig};
 use crate::sim::scenario::Scenario;
@@ -457,6 +457,7 @@ struct PtzAnswerMsg {
     track_id: u64,
     ptz_only: Option<ObjectClass>,
     hybrid: Option<ObjectClass>,
+    votes: Option<PtzVotes>,
 }
 
 /// One omni result for the PTZ actor.
@@ -661,12 +662,13 @@ fn omni_loop(
         }
         let mut journal_changed = journal.sample(t_s);
         for a in out.answers.try_iter() {
-            if journal.ptz_answer(a.track_id, a.ptz_only, a.hybrid) {
+            if journal.ptz_answer(a.track_id, a.ptz_only, a.hybrid, a.votes) {
                 journal_changed = true;
             } else {
-                let slot = pending.entry(a.track_id).or_insert(PtzAnswerMsg { ptz_only: None, hybrid: None, ..a });
+                let slot = pending.entry(a.track_id).or_insert(PtzAnswerMsg { ptz_only: None, hybrid: None, votes: None, ..a });
                 slot.ptz_only = a.ptz_only.or(slot.ptz_only);
                 slot.hybrid = a.hybrid.or(slot.hybrid);
+                slot.votes = a.votes.or(slot.votes);
                 if pending.len() > PENDING_ANSWERS {
                     pending.pop_first();
                 }
@@ -685,6 +687,7 @@ fn omni_loop(
                         votes,
                         ptz_only: ptz.and_then(|a| a.ptz_only),
                         hybrid: ptz.and_then(|a| a.hybrid),
+                        ptz_votes: ptz.and_then(|a| a.votes),
                         truth: truth_of.get(&track_id).copied(),
                     };
                     journal.push(record);
@@ -1093,8 +1096,8 @@ impl PtzActor<'_> {
         for e in events {
             match e {
                 PtzEvent::Schedule(ev) => self.schedule_events(vec![ev]),
-                PtzEvent::PtzClassified { track_id, t_s, ptz_only, hybrid, .. } => self.answer(track_id, t_s, ptz_only, hybrid),
-                PtzEvent::HybridDecided { track_id, t_s, hybrid, .. } => self.answer(track_id, t_s, None, hybrid),
+                PtzEvent::PtzClassified { track_id, t_s, ptz_only, hybrid, votes } => self.answer(track_id, t_s, ptz_only, hybrid, votes),
+                PtzEvent::HybridDecided { track_id, t_s, hybrid, votes, .. } => self.answer(track_id, t_s, None, hybrid, votes),
                 PtzEvent::DriverFailed { error, .. } => self.driver_failed(error),
                 PtzEvent::VotesStopped { track_id, t_s, speed_ratio } => {
                     self.send_activity(HubEvent::VotesStopped { track_id, t_s, speed_ratio });
@@ -1104,14 +1107,15 @@ impl PtzActor<'_> {
         }
     }
 
-    fn answer(&mut self, track_id: u64, t_s: f64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass>) {
+    fn answer(&mut self, track_id: u64, t_s: f64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass>, votes: PtzVotes) {
         if ptz_only.is_none() && hybrid.is_none() {
             return;
         }
-        let _ = self.events.send(HubEvent::PtzAnswer { track_id, t_s, ptz_only, hybrid });
+        let votes = Some(votes);
+        let _ = self.events.send(HubEvent::PtzAnswer { track_id, t_s, ptz_only, hybrid, ptz_votes: votes });
         // Full: the omni thread is behind; the log misses this answer, the event stream has it.
         // Disconnected: the omni loop has ended (shutdown).
-        let _ = self.answers.try_send(PtzAnswerMsg { track_id, ptz_only, hybrid });
+        let _ = self.answers.try_send(PtzAnswerMsg { track_id, ptz_only, hybrid, votes });
     }
 
     /// Calls the driver, keeping the dashboard's view of its health.

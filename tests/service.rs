@@ -144,6 +144,7 @@ async fn status_tracks_classifications_counts() {
         votes: [1, 9, 0, 0],
         ptz_only: None,
         hybrid: None,
+        ptz_votes: None,
         truth: Some(ObjectClass::Van),
     };
     journal.push(rec);
@@ -276,7 +277,7 @@ async fn metrics_are_prometheus_text() {
     let f = fixture(None);
     let mut journal = Journal::default();
     for c in [Some(ObjectClass::Van), None, Some(ObjectClass::Van)] {
-        journal.push(ClassRecord { track_id: 1, frame: 1, t_s: 0.0, omni: c, votes: [0; 4], ptz_only: None, hybrid: None, truth: None });
+        journal.push(ClassRecord { track_id: 1, frame: 1, t_s: 0.0, omni: c, votes: [0; 4], ptz_only: None, hybrid: None, ptz_votes: None, truth: None });
     }
     f.publishers.journal.send_replace(Arc::new(journal));
     let resp = f.router.clone().oneshot(get("/metrics")).await.unwrap();
@@ -341,7 +342,7 @@ async fn sse_sends_snapshots_and_events_then_ends_with_the_loops() {
     let first = String::from_utf8(next_chunk(&mut body).await.to_vec()).unwrap();
     let data: Value = serde_json::from_str(first.trim().strip_prefix("data: ").unwrap()).unwrap();
     assert_eq!(data["type"], "ptz");
-    let record = ClassRecord { track_id: 9, frame: 3, t_s: 0.1, omni: None, votes: [0; 4], ptz_only: None, hybrid: None, truth: None };
+    let record = ClassRecord { track_id: 9, frame: 3, t_s: 0.1, omni: None, votes: [0; 4], ptz_only: None, hybrid: None, ptz_votes: None, truth: None };
     f.publishers.events.send(HubEvent::Classification { record }).unwrap();
     let mut saw = Vec::new();
     while saw.len() < 2 {
@@ -513,8 +514,9 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
             HubEvent::Classification { .. } => {
                 kinds.insert("classification".into());
             }
-            HubEvent::PtzAnswer { track_id, ptz_only, hybrid, .. } => {
+            HubEvent::PtzAnswer { track_id, ptz_only, hybrid, ptz_votes, .. } => {
                 assert!(ptz_only.is_some() || hybrid.is_some(), "an empty PTZ answer for #{track_id}");
+                assert!(ptz_votes.is_some_and(|v| v.frames > 0), "#{track_id} answered without a tally: {ptz_votes:?}");
                 answers.push(track_id);
             }
             HubEvent::VotesStopped { track_id, speed_ratio, .. } => {

@@ -150,12 +150,22 @@ function renderTracks() {
 }
 
 // ---- classification log and counts --------------------------------------------------------------
+// Why a hybrid answer is what it is: the omni kNN votes and the chosen SVM's PTZ votes, both
+// weighed in (the SVM of the hybrid answer's group).
+function votesWhy(r) {
+  if (!r.hybrid || !r.ptz_votes) return "";
+  const carVan = r.hybrid === "car" || r.hybrid === "van";
+  const v = carVan ? r.ptz_votes.car_van_svm : r.ptz_votes.ped_moto_svm;
+  const [a, b, na, nb] = carVan ? [0, 1, "van", "car"] : [2, 3, "motorcycle", "pedestrian"];
+  return `omni votes ${na} ${r.votes[a]} / ${nb} ${r.votes[b]} · PTZ votes ${na} ${v[a]} / ${nb} ${v[b]}`;
+}
+
 function logRow(r) {
   const final = r.hybrid || r.omni;
   const mark = r.truth ? (final === r.truth ? '<span class="okmark">✓</span>' : '<span class="badmark">✗</span>') : "";
   return `<tr><td>${clock(r.t_s)}</td><td>#${r.track_id}</td><td>${clsTag(r.omni)}</td>` +
     `<td>${r.ptz_only ? clsTag(r.ptz_only) : '<span class="dim">–</span>'}</td>` +
-    `<td>${r.hybrid ? clsTag(r.hybrid) : '<span class="dim">–</span>'}</td>` +
+    `<td title="${votesWhy(r)}">${r.hybrid ? clsTag(r.hybrid) : '<span class="dim">–</span>'}</td>` +
     `<td>${r.truth ? clsTag(r.truth) : '<span class="dim">–</span>'}</td><td>${mark}</td></tr>`;
 }
 
@@ -207,7 +217,7 @@ function drawPlot() {
 function onClassification(r) {
   // A PTZ answer that arrived before the omni record (the PTZ saw the object first).
   const a = state.answers.get(r.track_id);
-  if (a) { r.ptz_only = r.ptz_only || a.ptz_only; r.hybrid = r.hybrid || a.hybrid; state.answers.delete(r.track_id); }
+  if (a) { r.ptz_only = r.ptz_only || a.ptz_only; r.hybrid = r.hybrid || a.hybrid; r.ptz_votes = r.ptz_votes || a.ptz_votes; state.answers.delete(r.track_id); }
   state.records.push(r);
   if (state.records.length > 500) state.records.shift();
   if (state.counts) state.counts[clsName(r.omni)] += 1;
@@ -221,6 +231,7 @@ function onPtzAnswer(e) {
   const target = r || state.answers.get(e.track_id) || {};
   target.ptz_only = e.ptz_only || target.ptz_only || null;
   target.hybrid = e.hybrid || target.hybrid || null;
+  target.ptz_votes = e.ptz_votes || target.ptz_votes || null;
   if (r) { renderLog(); return; }
   state.answers.set(e.track_id, target);
   if (state.answers.size > 200) state.answers.delete(state.answers.keys().next().value);

@@ -11,6 +11,7 @@ use crate::class::ObjectClass;
 use crate::driver::PtzPose;
 use crate::geom::{Point2, Rect};
 use crate::omni::pipeline::{OmniEvent, OmniTrack};
+use crate::ptz::pipeline::PtzVotes;
 use crate::ptz::scheduler::{Job, ScheduleEvent};
 use axum::body::Bytes;
 use serde::Serialize;
@@ -92,6 +93,9 @@ pub struct ClassRecord {
     /// PTZ-only and hybrid classes, filled when the PTZ loop classified the object.
     pub ptz_only: Option<ObjectClass>,
     pub hybrid: Option<ObjectClass>,
+    /// The PTZ tally behind those answers (both SVMs' votes): the hybrid answer weighs the
+    /// chosen SVM's votes against the omni `votes`, so an operator can see why they differ.
+    pub ptz_votes: Option<PtzVotes>,
     /// Ground truth (simulated site only).
     pub truth: Option<ObjectClass>,
 }
@@ -160,10 +164,11 @@ impl Journal {
 
     /// Adds the PTZ's answers (each only when given) to the newest record of `track_id`; false
     /// when the log has no record of it (yet).
-    pub fn ptz_answer(&mut self, track_id: u64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass>) -> bool {
+    pub fn ptz_answer(&mut self, track_id: u64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass>, ptz_votes: Option<PtzVotes>) -> bool {
         let Some(r) = self.records.iter_mut().rev().find(|r| r.track_id == track_id) else { return false };
         r.ptz_only = ptz_only.or(r.ptz_only);
         r.hybrid = hybrid.or(r.hybrid);
+        r.ptz_votes = ptz_votes.or(r.ptz_votes);
         true
     }
 
@@ -306,7 +311,8 @@ pub enum HubEvent {
     Classification { record: ClassRecord },
     /// The PTZ loop's answers for an object: PTZ-only (when its classify job ended) and hybrid
     /// (once the omni class is known too); either may come alone.
-    PtzAnswer { track_id: u64, t_s: f64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass> },
+    /// `ptz_votes`: the tally they were decided on ([`ClassRecord::ptz_votes`]).
+    PtzAnswer { track_id: u64, t_s: f64, ptz_only: Option<ObjectClass>, hybrid: Option<ObjectClass>, ptz_votes: Option<PtzVotes> },
     Schedule { event: ScheduleEvent },
     /// An operator command the PTZ actor carried out.
     Command { t_s: f64, command: PtzCommand },
@@ -484,7 +490,7 @@ mod tests {
     #[test]
     fn activity_log_keeps_the_newest_schedule_events_commands_and_stopped_votes_only() {
         let mut log = ActivityLog::default();
-        log.push(&HubEvent::PtzAnswer { track_id: 1, t_s: 0.0, ptz_only: None, hybrid: None });
+        log.push(&HubEvent::PtzAnswer { track_id: 1, t_s: 0.0, ptz_only: None, hybrid: None, ptz_votes: None });
         assert!(log.entries.is_empty(), "a PTZ answer is not activity");
         for k in 0..ACTIVITY_ENTRIES + 5 {
             let event = ScheduleEvent::Started { kind: JobKind::Classify, track_id: k as u64, t_s: k as f64, reason: "r" };
@@ -497,5 +503,17 @@ mod tests {
         let first = ScheduleEvent::Started { kind: JobKind::Classify, track_id: 7, t_s: 7.0, reason: "r" };
         assert_eq!(log.entries.front(), Some(&HubEvent::Schedule { event: first }), "the oldest went first");
         assert_eq!(log.entries.back(), Some(&HubEvent::Command { t_s: 99.0, command: PtzCommand::Home }));
+    }
+
+    #[test]
+    fn a_ptz_answer_fills_its_record_with_the_tally_and_keeps_what_it_had() {
+        let mut j = Journal::default();
+        assert!(!j.ptz_answer(5, Some(ObjectClass::Car), None, None), "no record yet");
+        j.push(ClassRecord { track_id: 5, frame: 1, t_s: 0.0, omni: Some(ObjectClass::Van), votes: [44, 3, 0, 0], ptz_only: None, hybrid: None, ptz_votes: None, truth: None });
+        let tally = PtzVotes { frames: 30, car_van_svm: [10, 20, 0, 0], ped_moto_svm: [0, 0, 30, 0], ..Default::default() };
+        assert!(j.ptz_answer(5, Some(ObjectClass::Car), None, Some(tally)));
+        assert!(j.ptz_answer(5, None, Some(ObjectClass::Van), None));
+        let r = j.records.back().copied().unwrap();
+        assert_eq!((r.ptz_only, r.hybrid, r.ptz_votes), (Some(ObjectClass::Car), Some(ObjectClass::Van), Some(tally)));
     }
 }
