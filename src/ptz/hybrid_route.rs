@@ -34,7 +34,8 @@ pub struct OmniVerdict {
 impl OmniVerdict {
     /// Total omni votes of one SVM group.
     fn group_votes(&self, route: PtzRoute) -> u32 {
-        ObjectClass::ALL.iter().filter(|c| PtzRoute::for_class(**c) == route).map(|c| self.votes[c.index()]).sum()
+        let (neg, pos) = route.classes();
+        self.votes[neg.index()] + self.votes[pos.index()]
     }
 
     /// The class of `route`'s group the omni side prefers: its decided class when that is in
@@ -76,18 +77,17 @@ impl HybridRouting {
     /// (`svm`, index [`ObjectClass::index`]); `None` without an SVM vote. A tie (and, with
     /// `omni_weight` 0, an SVM tie) goes to the omni side's class in the group.
     pub fn class_in(&self, route: PtzRoute, omni: &OmniVerdict, svm: &[u32; 4]) -> Option<ObjectClass> {
-        let mut group = ObjectClass::ALL.into_iter().filter(|c| PtzRoute::for_class(*c) == route);
-        let (Some(a), Some(b)) = (group.next(), group.next()) else { return None };
-        let (pa, pb) = (svm[a.index()], svm[b.index()]);
-        if pa + pb == 0 {
+        let (neg, pos) = route.classes();
+        if svm[neg.index()] + svm[pos.index()] == 0 {
             return None;
         }
-        let ln_ratio = |x: u32, y: u32| ((x as f64 + 1.0) / (y as f64 + 1.0)).ln();
-        let score = self.omni_weight * ln_ratio(omni.votes[a.index()], omni.votes[b.index()]) + ln_ratio(pa, pb);
+        // ln((pos + 1) / (neg + 1)) of a tally: > 0 for the SVM's positive class.
+        let log_ratio = |v: &[u32; 4]| ((v[pos.index()] as f64 + 1.0) / (v[neg.index()] as f64 + 1.0)).ln();
+        let score = self.omni_weight * log_ratio(&omni.votes) + log_ratio(svm);
         Some(if score > 1e-9 {
-            a
+            pos
         } else if score < -1e-9 {
-            b
+            neg
         } else {
             omni.preferred_in(route)
         })
