@@ -131,6 +131,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let v = other.strip_prefix("tracker.split_speed_up_ratio=").unwrap_or_default();
                 omni.tracker.split_on_reversal.speed_up_ratio = v.parse()?;
             }
+            other if other.starts_with("tracker.split_slow_down=") => {
+                let f: Vec<&str> = other.strip_prefix("tracker.split_slow_down=").unwrap_or_default().split(',').collect();
+                let [r, m] = f[..] else { return Err("tracker.split_slow_down=RATIO,MIN_OLDER_PX".into()) };
+                omni.tracker.split_on_reversal.slow_down_ratio = r.parse()?;
+                omni.tracker.split_on_reversal.slow_down_min_px = m.parse()?;
+            }
             other if other.starts_with("tracker.split_speed_ratio=") => {
                 let v = other.strip_prefix("tracker.split_speed_ratio=").unwrap_or_default();
                 omni.tracker.split_on_reversal.speed_ratio = v.parse()?;

@@ -496,7 +496,10 @@ fn app_runs_in_lockstep_and_follows_the_target_class() {
     assert_eq!(log.entries.iter().cloned().collect::<Vec<_>>(), newest);
     let (s, v) = rt.block_on(call_json(&r, get("/api/activity")));
     assert_eq!(s, StatusCode::OK);
-    assert_eq!(v["entries"], serde_json::to_value(newest).unwrap());
+    // Through the same text as the response, so both sides parse each float the same way
+    // (serde_json's default float parsing can miss the last bit of a round trip).
+    let expected: Value = serde_json::from_str(&serde_json::to_string(newest).unwrap()).unwrap();
+    assert_eq!(v["entries"], expected);
     drop(r);
     for e in all {
         match e {

@@ -37,8 +37,9 @@
 //! 7. a tentative track is confirmed after `confirm_hits` consecutive hits (its birth counts as the
 //!    first) and deleted by its first miss; a confirmed track coasts on its prediction for up to
 //!    `max_misses` consecutive missed frames and is lost at the next miss;
-//! 8. a matched confirmed track whose heading turned round (`split_on_reversal`) had been
-//!    handed to an object coming the other way, and a watched one ([`Tracker::watch_merges`])
+//! 8. a matched confirmed track whose heading turned round, or whose speed jumped fourfold or
+//!    fell to a fifth from a vehicle's (`split_on_reversal`), had been handed to another
+//!    object, and a watched one ([`Tracker::watch_merges`])
 //!    that came out of a merge on an object of another size (`split_on_merge_exit`) had been
 //!    handed to the other object of the merge: either is lost, and its detection starts a new
 //!    track (step 6), reported as its successor in [`TrackerUpdate::split`].
@@ -135,7 +136,8 @@ pub struct TrackerConfig {
     pub size_alpha: f64,
     /// Consecutive disagreeing frames after which the detection replaces the model.
     pub max_size_disagreements: u32,
-    /// Split a confirmed track whose heading turns round ([`super::heading`]): the track is
+    /// Split a confirmed track whose heading turns round, or whose speed jumps up or falls from
+    /// a vehicle's to a walker's ([`super::heading`]): the track is
     /// lost and the detection it was matched to starts a new track, so what was learnt about
     /// the first object (its class votes, its follow) does not carry over to the second. On
     /// (`HeadingCheck::SPLIT`; `HeadingCheck::OFF` turns it off). Measured in the README ("Not
