@@ -6,8 +6,8 @@
 //! the omni view and the tracker comes out of the merge on the wrong one. Nor do they speed up
 //! fourfold: a walker's track that does has been carried off by a passing vehicle (the tracker's
 //! `speed_up_ratio`); nor does a vehicle slow to a fifth of its speed while crossing the view:
-//! its track was left on a walker it passed (`slow_down_ratio`). Used by the tracker (to split such a track) and by the PTZ follow guard
-//! (to end a follow).
+//! its track was left on a walker it passed (`slow_down_ratio`). Used by the tracker (to split
+//! such a track) and by the PTZ follow guard (to end a follow).
 
 use crate::geom::Point2;
 use serde::{Deserialize, Serialize};
@@ -61,8 +61,9 @@ impl HeadingCheck {
     /// traces (documented on `PtzLoopConfig::follow_reversal_window`), switched on.
     pub const ROAD: HeadingCheck = HeadingCheck { recent: 12, older: 24, cos: -0.3, min_speed_px: 0.3, speed_ratio: 0.0, speed_up_ratio: 0.0, slow_down_ratio: 0.0, slow_down_min_px: 0.0 };
     /// The omni tracker's split (`TrackerConfig::split_on_reversal`): the road check for tracks
-    /// at least 0.6 px/frame fast, a fourfold speed-up, and a fivefold slow-down from 2 px/frame. On every track, not only a followed
-    /// one, the slow ones' turns are more often noise than a switch: with 0.3, seeds 201–204
+    /// at least 0.6 px/frame fast, a fourfold speed-up, and a fivefold slow-down from
+    /// 2 px/frame. On every track, not only a followed one, the slow ones' turns are more
+    /// often noise than a switch: with 0.3, seeds 201–204
     /// gave 173 right hybrid answers and held-out seeds 205–208 gave 162; with 0.6, 179 and 171
     /// (README, before the speed-up test).
     pub const SPLIT: HeadingCheck = HeadingCheck { min_speed_px: 0.6, speed_up_ratio: 4.0, slow_down_ratio: 5.0, slow_down_min_px: 2.0, ..HeadingCheck::ROAD };

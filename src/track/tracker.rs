@@ -39,10 +39,10 @@
 //!    `max_misses` consecutive missed frames and is lost at the next miss;
 //! 8. a matched confirmed track whose heading turned round, or whose speed jumped fourfold or
 //!    fell to a fifth from a vehicle's (`split_on_reversal`), had been handed to another
-//!    object, and a watched one ([`Tracker::watch_merges`])
-//!    that came out of a merge on an object of another size (`split_on_merge_exit`) had been
-//!    handed to the other object of the merge: either is lost, and its detection starts a new
-//!    track (step 6), reported as its successor in [`TrackerUpdate::split`].
+//!    object, and a watched one ([`Tracker::watch_merges`]) that came out of a merge on an
+//!    object of another size (`split_on_merge_exit`) had been handed to the other object of the
+//!    merge: either is lost, and its detection starts a new track (step 6), reported as its
+//!    successor in [`TrackerUpdate::split`].
 //!
 //! Ids are `u64` from 1 and never reused. Velocities are per frame (see [`super::kalman`]).
 
@@ -137,9 +137,9 @@ pub struct TrackerConfig {
     /// Consecutive disagreeing frames after which the detection replaces the model.
     pub max_size_disagreements: u32,
     /// Split a confirmed track whose heading turns round, or whose speed jumps up or falls from
-    /// a vehicle's to a walker's ([`super::heading`]): the track is
-    /// lost and the detection it was matched to starts a new track, so what was learnt about
-    /// the first object (its class votes, its follow) does not carry over to the second. On
+    /// a vehicle's to a walker's ([`super::heading`]): the track is lost and the detection it
+    /// was matched to starts a new track, so what was learnt about the first object (its class
+    /// votes, its follow) does not carry over to the second. On
     /// (`HeadingCheck::SPLIT`; `HeadingCheck::OFF` turns it off). Measured in the README ("Not
     /// good yet"): on the simulated site, seeds 201–204, 120 s, omni classification 81.1 →
     /// 86.7 % and objects sent to the wrong PTZ SVM 14 → 2; on held-out seeds 205–208 omni
