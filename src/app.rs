@@ -1111,11 +1111,10 @@ impl PtzActor<'_> {
         if ptz_only.is_none() && hybrid.is_none() {
             return;
         }
-        let votes = Some(votes);
-        let _ = self.events.send(HubEvent::PtzAnswer { track_id, t_s, ptz_only, hybrid, ptz_votes: votes });
+        let _ = self.events.send(HubEvent::PtzAnswer { track_id, t_s, ptz_only, hybrid, ptz_votes: Some(votes) });
         // Full: the omni thread is behind; the log misses this answer, the event stream has it.
         // Disconnected: the omni loop has ended (shutdown).
-        let _ = self.answers.try_send(PtzAnswerMsg { track_id, ptz_only, hybrid, votes });
+        let _ = self.answers.try_send(PtzAnswerMsg { track_id, ptz_only, hybrid, votes: Some(votes) });
     }
 
     /// Calls the driver, keeping the dashboard's view of its health.
